@@ -1,0 +1,28 @@
+# make demo  - create .venv, install balance-pin, run the main job
+# make test  - create .venv, install balance-pin with test extras, run the whole test suite
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+OUT ?= out
+
+.PHONY: demo test venv urdf bench clean
+
+$(BIN)/balance-pin: pyproject.toml
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q -e '.[test]'
+	touch $@
+
+venv: $(BIN)/balance-pin
+
+demo: venv
+	$(BIN)/balance-pin linearize --model thesis-case2
+
+test: venv
+	$(BIN)/python -m pytest -q
+
+urdf: venv
+	$(BIN)/python tools/generate_urdfs.py
+
+clean:
+	rm -rf $(VENV) $(OUT)

@@ -1,0 +1,351 @@
+"""Anthropometric tables and the two-link frontal-plane body built from them.
+
+Frame and conventions
+---------------------
+Frontal plane: ``x`` lateral (the thesis's î), ``z`` up (the thesis's ĵ); the
+joints rotate about ``y``, the axis normal to the frontal plane. All lengths in m,
+masses in kg, moments of inertia in kg·m² about the ``y`` axis.
+
+Link 1 ("legs") is both legs and the pelvis as one body, pivoting on the floor at
+the point O (ankle joint). Link 2 ("upper body") is torso + head + both arms,
+pivoting on link 1 at the hip, point A, a height ``l1`` above O.
+
+Sources
+-------
+- Thesis: "Study and design of a balance postural control system" (bachelor's
+  thesis), §3.2.1 table of partial masses and lengths for a 70 kg, 1.75 m subject.
+  Its Table 3.1 and Fig. 3.9 were lost from the text extract, so the fractions
+  below are the §3.2.1 values divided by 70 kg and 1.75 m.
+- Winter, D. A. (2009). *Biomechanics and Motor Control of Human Movement*, 4th ed.,
+  Wiley: Table 4.1 (Dempster's segment mass fractions) and Fig. 4.1 (Drillis &
+  Contini 1966 segment lengths and breadths as fractions of body height H).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from .errors import check_choice, check_range
+
+__all__ = [
+    "Parameter",
+    "MASS_FRACTIONS",
+    "LENGTH_FRACTIONS",
+    "BREADTH_FRACTIONS",
+    "DEMPSTER_MASS_FRACTIONS",
+    "DRILLIS_CONTINI_LENGTH_FRACTIONS",
+    "HEIGHT_RANGE_M",
+    "MASS_RANGE_KG",
+    "INERTIA_CASES",
+    "Segment",
+    "Link",
+    "Subject",
+    "rod_inertia",
+    "prism_inertia",
+]
+
+THESIS = "thesis §3.2.1 (value / 70 kg or / 1.75 m)"
+WINTER_T41 = "Dempster via Winter (2009) Table 4.1"
+WINTER_F41 = "Drillis & Contini (1966) via Winter (2009) Fig. 4.1"
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A tabulated value with its unit and source (as Drake's parameter vectors)."""
+
+    name: str
+    value: float
+    unit: str
+    source: str
+    note: str = ""
+
+
+def _table(*rows):
+    return {r.name: r for r in rows}
+
+
+#: Segment mass as a fraction of body mass (-), as used by the thesis (§3.2.1).
+MASS_FRACTIONS = _table(
+    Parameter("legs", 0.462, "-", THESIS,
+              "both legs and the pelvis; Dempster gives 2 x 0.161 + 0.142 = 0.464"),
+    Parameter("torso", 0.357, "-", THESIS,
+              "thorax + abdomen; Dempster gives 0.216 + 0.139 = 0.355"),
+    Parameter("head", 0.081, "-", THESIS, "head and neck; Dempster 0.081"),
+    Parameter("arms", 0.100, "-", THESIS, "both arms; Dempster 2 x 0.050"),
+)
+
+#: Segment length as a fraction of body height (-), as used by the thesis (§3.2.1).
+LENGTH_FRACTIONS = _table(
+    Parameter("legs", 0.530, "-", THESIS, "floor to hip joint; Drillis & Contini 0.530 H"),
+    Parameter("torso", 0.288, "-", THESIS,
+              "hip to shoulder; Drillis & Contini 0.818 H - 0.530 H"),
+    Parameter("head", 0.225 / 1.75, "-", THESIS,
+              "0.225 m for 1.75 m; Drillis & Contini give 0.130 H chin to vertex"),
+    Parameter("arms", 0.569, "-", THESIS,
+              "no single Drillis & Contini segment; equals shoulder-to-fingertip "
+              "0.440 H plus half the shoulder breadth 0.1295 H (see docs/errata.md)"),
+)
+
+#: Frontal breadths as a fraction of body height (-), Drillis & Contini.
+BREADTH_FRACTIONS = _table(
+    Parameter("hip", 0.191, "-", WINTER_F41, "hip breadth: legs+pelvis prism width, stance width"),
+    Parameter("chest", 0.174, "-", WINTER_F41, "chest breadth: torso prism width"),
+    Parameter("shoulder", 0.259, "-", WINTER_F41, "shoulder breadth: arms hang at +-half of it"),
+)
+
+#: Dempster's segment mass fractions (reference values the thesis started from).
+DEMPSTER_MASS_FRACTIONS = _table(
+    Parameter("head_neck", 0.081, "-", WINTER_T41),
+    Parameter("thorax", 0.216, "-", WINTER_T41),
+    Parameter("abdomen", 0.139, "-", WINTER_T41),
+    Parameter("pelvis", 0.142, "-", WINTER_T41),
+    Parameter("total_arm", 0.050, "-", WINTER_T41, "one arm"),
+    Parameter("total_leg", 0.161, "-", WINTER_T41, "one leg"),
+)
+
+#: Drillis & Contini segment lengths / heights (fractions of H) used for checks.
+DRILLIS_CONTINI_LENGTH_FRACTIONS = _table(
+    Parameter("hip_height", 0.530, "-", WINTER_F41),
+    Parameter("shoulder_height", 0.818, "-", WINTER_F41),
+    Parameter("head_chin_to_vertex", 0.130, "-", WINTER_F41),
+    Parameter("upper_arm", 0.186, "-", WINTER_F41),
+    Parameter("forearm", 0.146, "-", WINTER_F41),
+    Parameter("hand", 0.108, "-", WINTER_F41),
+)
+
+HEIGHT_RANGE_M = (1.0, 2.5)
+MASS_RANGE_KG = (20.0, 250.0)
+
+#: Inertia cases of thesis §3.2.2: 'rods' (case 1) all slender rods; 'prisms'
+#: (case 2) legs and torso rectangular prisms, head and arms slender rods.
+INERTIA_CASES = ("rods", "prisms")
+
+
+def rod_inertia(mass, length):
+    """Slender rod about a transverse axis through its centre: m L² / 12 (kg·m²)."""
+    return mass * length**2 / 12.0
+
+
+def prism_inertia(mass, width, length):
+    """Rectangular prism about the axis normal to its (width x length) face.
+
+    J = m (a² + c²) / 12 with ``a`` the frontal width and ``c`` the length (m).
+    """
+    return mass * (width**2 + length**2) / 12.0
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One body segment in its link's frame.
+
+    Attributes
+    ----------
+    name : str
+    mass : float
+        kg.
+    length : float
+        m, the tabulated segment length.
+    com : tuple of float
+        (x, z) of its centre of mass in m, relative to the link's joint
+        (O for the legs, A for the upper-body segments).
+    inertia_com : float
+        kg·m², about the y axis through its own centre of mass.
+    width : float
+        m, frontal width used for the prism inertia (0 for a rod).
+    shape : str
+        'rod' or 'prism'.
+    """
+
+    name: str
+    mass: float
+    length: float
+    com: tuple
+    inertia_com: float
+    width: float = 0.0
+    shape: str = "rod"
+
+
+@dataclass(frozen=True)
+class Link:
+    """A rigid link of the two-link body (composition of segments).
+
+    Attributes
+    ----------
+    name : str
+    mass : float
+        kg.
+    length : float
+        m, joint to the next joint (legs) or to the shoulder (upper body).
+    com : float
+        m, height of the centre of mass above the link's joint (lG1 or lG2).
+    inertia_com : float
+        kg·m², about the y axis through the link's centre of mass.
+    segments : tuple of Segment
+    """
+
+    name: str
+    mass: float
+    length: float
+    com: float
+    inertia_com: float
+    segments: tuple = field(default=())
+
+    @property
+    def inertia_joint(self):
+        """kg·m², about the y axis through the link's joint (parallel-axis theorem)."""
+        return self.inertia_com + self.mass * self.com**2
+
+    @classmethod
+    def compose(cls, name, length, segments):
+        """Compose segments into one rigid link (parallel-axis theorem)."""
+        m = sum(s.mass for s in segments)
+        xc = sum(s.mass * s.com[0] for s in segments) / m
+        zc = sum(s.mass * s.com[1] for s in segments) / m
+        inertia = sum(
+            s.inertia_com + s.mass * ((s.com[0] - xc) ** 2 + (s.com[1] - zc) ** 2)
+            for s in segments
+        )
+        if abs(xc) > 1e-12:
+            raise AssertionError("segments must be laterally symmetric")
+        return cls(name, m, length, zc, inertia, tuple(segments))
+
+
+class Subject:
+    """A standing subject: body height and mass → segments → the two links.
+
+    Parameters
+    ----------
+    height_m : float
+        Body height H in m, in [1.0, 2.5].
+    mass_kg : float
+        Body mass in kg, in [20, 250].
+    inertia : {'rods', 'prisms'}
+        Inertia case of thesis §3.2.2 (case 1 = 'rods', case 2 = 'prisms').
+
+    Notes
+    -----
+    Geometry (first principles, upright posture, arms hanging at the sides):
+    the legs+pelvis span O to A with the centre of mass at mid-length; the torso
+    spans A to the shoulder; the head sits on the torso; each arm hangs from the
+    shoulder at ±half the shoulder breadth. Inertias use the formula of their
+    shape with the length squared (the thesis did not square it: docs/errata.md).
+
+    Examples
+    --------
+    >>> s = Subject(1.75, 70.0)
+    >>> round(s.segments["legs"].mass, 2), round(s.segments["legs"].length, 4)
+    (32.34, 0.9275)
+    """
+
+    def __init__(self, height_m=1.75, mass_kg=70.0, inertia="rods"):
+        self.height_m = check_range("height_m", height_m, *HEIGHT_RANGE_M, unit="m")
+        self.mass_kg = check_range("mass_kg", mass_kg, *MASS_RANGE_KG, unit="kg")
+        self.inertia = check_choice("inertia", inertia, INERTIA_CASES)
+        self.segments = self._build_segments()
+
+    def __repr__(self):
+        return f"Subject(height_m={self.height_m!r}, mass_kg={self.mass_kg!r}, inertia={self.inertia!r})"
+
+    def mass(self, name):
+        """Segment mass in kg."""
+        return MASS_FRACTIONS[name].value * self.mass_kg
+
+    def length(self, name):
+        """Segment length in m."""
+        return LENGTH_FRACTIONS[name].value * self.height_m
+
+    def breadth(self, name):
+        """Frontal breadth in m ('hip', 'chest', 'shoulder')."""
+        return BREADTH_FRACTIONS[name].value * self.height_m
+
+    @property
+    def stance_width(self):
+        """m, default distance between the feet: the hip breadth."""
+        return self.breadth("hip")
+
+    def _build_segments(self):
+        prisms = self.inertia == "prisms"
+        l_legs, l_torso, l_head, l_arms = (self.length(n) for n in ("legs", "torso", "head", "arms"))
+        m_legs, m_torso, m_head, m_arms = (self.mass(n) for n in ("legs", "torso", "head", "arms"))
+        w_legs = self.breadth("hip") if prisms else 0.0
+        w_torso = self.breadth("chest") if prisms else 0.0
+        b = self.breadth("shoulder") / 2.0
+        arm_z = l_torso - l_arms / 2.0
+        segs = {
+            "legs": Segment("legs", m_legs, l_legs, (0.0, l_legs / 2),
+                            prism_inertia(m_legs, w_legs, l_legs), w_legs,
+                            "prism" if prisms else "rod"),
+            "torso": Segment("torso", m_torso, l_torso, (0.0, l_torso / 2),
+                             prism_inertia(m_torso, w_torso, l_torso), w_torso,
+                             "prism" if prisms else "rod"),
+            "head": Segment("head", m_head, l_head, (0.0, l_torso + l_head / 2),
+                            rod_inertia(m_head, l_head)),
+            "arms": Segment("arms", m_arms, l_arms, (0.0, arm_z),
+                            # two rods hanging at x = ±b: each m/2 (L²/12 + b²) about
+                            # the pair's centre (0, arm_z)
+                            rod_inertia(m_arms, l_arms) + m_arms * b**2),
+        }
+        return segs
+
+    @property
+    def legs(self):
+        """Link 1 (legs + pelvis) as a :class:`Link`."""
+        s = self.segments["legs"]
+        return Link("legs", s.mass, s.length, s.com[1], s.inertia_com, (s,))
+
+    @property
+    def upper_body(self):
+        """Link 2 (torso + head + arms) as a :class:`Link`."""
+        segs = [self.segments[n] for n in ("torso", "head", "arms")]
+        return Link.compose("upper_body", self.segments["torso"].length, segs)
+
+    @property
+    def links(self):
+        """(legs, upper_body)."""
+        return self.legs, self.upper_body
+
+
+# --------------------------------------------------------------------------------------
+# The thesis's printed constants (Annex A1), kept verbatim as the 'thesis' preset.
+# --------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class ThesisConstants:
+    """Constants exactly as Annex A1 of the thesis prints them (SI units).
+
+    J1 acts as the inertia of link 1 about O and J2 as the inertia of link 2
+    about its own centre of mass, because eqs. 4.17-4.18 use
+    A1 = J1 + m2 l1² and B2 = J2 + m2 lG2².
+    """
+
+    m1: float = 32.34
+    l1: float = 0.9275
+    lG1: float = 0.9275 / 2
+    m2: float = 30.66 + 7.0
+    l2: float = 0.504
+    lG2: float = (319.0 / 538.0) * 0.504
+    g: float = 9.81
+    J1: float = 9.4548
+    J2: float = 11.9831
+    case: str = "rods"
+
+    @property
+    def inertia_com_1(self):
+        """kg·m², link-1 inertia about its centre of mass that makes J1 the inertia about O."""
+        return self.J1 - self.m1 * self.lG1**2
+
+
+THESIS_CASES = {
+    "rods": ThesisConstants(),
+    "prisms": ThesisConstants(J1=9.574656, J2=11.86929, case="prisms"),
+}
+
+#: Annex B1's hip stiffness (N·m/rad) as printed in the script.
+THESIS_KELAS_SCRIPT = 2.7
+#: The stiffness (N·m/rad) that reproduces Table 5.8 (see docs/errata.md).
+THESIS_KELAS_TABLE_5_8 = 2.0
+
+
+def _is_close(a, b):
+    return math.isclose(a, b, rel_tol=0, abs_tol=1e-12)

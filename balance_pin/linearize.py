@@ -1,0 +1,142 @@
+"""Linearization of the balance model from Pinocchio's analytic ABA derivatives.
+
+The linear model is ẋ = A x + B u about an equilibrium (x_eq, u_eq), with x the
+state deviation. By default x is the thesis's ABSOLUTE state (θ1, θ2, θ̇1, θ̇2)
+(rad, rad/s); ``coordinates='relative'`` gives Pinocchio's (q1, q2, v1, v2) with
+q2 = θ2 - θ1. u is the input in N·m (see :data:`balance_pin.model.ACTUATIONS`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import control
+import numpy as np
+import pinocchio as pin
+
+from . import coordinates as coords
+from .errors import BalancePinError, ShapeError, check_choice
+
+__all__ = ["LinearSystem", "linearize", "equilibrium_input", "controllability_matrix"]
+
+
+@dataclass
+class LinearSystem:
+    """ẋ = A x + B u about (x_eq, u_eq).
+
+    Attributes
+    ----------
+    A : ndarray, shape (4, 4)
+        1/s and 1/s² entries.
+    B : ndarray, shape (4, nu)
+        rad/(s²·N·m) entries.
+    x_eq : ndarray, shape (4,)
+        Equilibrium state in the same coordinates as A.
+    u_eq : ndarray, shape (nu,)
+        Equilibrium input, N·m.
+    coordinates : str
+        'absolute' (θ1, θ2, θ̇1, θ̇2) or 'relative' (q1, q2, v1, v2).
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    x_eq: np.ndarray
+    u_eq: np.ndarray
+    coordinates: str
+
+    @property
+    def eigenvalues(self):
+        """Eigenvalues of A (1/s), sorted by real part then imaginary part."""
+        ev = np.linalg.eigvals(self.A)
+        return ev[np.lexsort((ev.imag, ev.real))]
+
+    @property
+    def controllability(self):
+        """Co = [B, AB, A²B, A³B], shape (4, 4 nu) (as Matlab's ``ctrb``)."""
+        return controllability_matrix(self.A, self.B)
+
+    @property
+    def controllability_rank(self):
+        """Rank of :attr:`controllability`."""
+        return int(np.linalg.matrix_rank(self.controllability))
+
+    def ss(self):
+        """The system as a python-control ``StateSpace`` with full-state output."""
+        n, m = self.B.shape
+        return control.ss(self.A, self.B, np.eye(n), np.zeros((n, m)))
+
+
+def controllability_matrix(A, B):
+    """[B, AB, ..., A^(n-1) B] from python-control's ``ctrb``."""
+    return np.asarray(control.ctrb(A, B))
+
+
+def equilibrium_input(model, q_eq):
+    """Input u (N·m) that holds relative angles ``q_eq`` (rad) at rest.
+
+    Raises ``BalancePinError`` if no input of this actuation can hold that
+    posture (residual joint torque above 1e-9 N·m).
+    """
+    q_eq = np.asarray(q_eq, float)
+    need = model.gravity(q_eq) - model.spring_torque(q_eq, np.zeros(2))
+    u, *_ = np.linalg.lstsq(model.S, need, rcond=None)
+    residual = np.abs(model.S @ u - need).max()
+    if residual > 1e-9:
+        raise BalancePinError(
+            f"q_eq={q_eq.tolist()} rad is not an equilibrium with actuation {model.actuation!r}: "
+            f"a joint torque of {residual:.3g} N·m cannot be supplied")
+    return u
+
+
+def linearize(model, x_eq=None, u_eq=None, coordinates="absolute"):
+    """Linearize the model about an equilibrium, from ``pin.computeABADerivatives``.
+
+    Parameters
+    ----------
+    model : BalanceModel
+    x_eq : array_like, shape (4,), optional
+        Equilibrium state in ``coordinates`` (rad, rad/s); upright (zeros) by default.
+        Its velocities must be zero.
+    u_eq : array_like, shape (nu,), optional
+        Equilibrium input (N·m); solved from the gravity balance if omitted.
+    coordinates : {'absolute', 'relative'}
+        State of A, B: the thesis's absolute (θ1, θ2, θ̇1, θ̇2) or Pinocchio's
+        relative (q1, q2, v1, v2).
+
+    Returns
+    -------
+    LinearSystem
+
+    Notes
+    -----
+    In relative coordinates A = [[0, I], [∂q̈/∂q, ∂q̈/∂v]], B = [[0], [M⁻¹ S]]; the
+    hip elements add M⁻¹ ∂τ/∂q and M⁻¹ ∂τ/∂v. The absolute system is
+    A_abs = P A P⁻¹, B_abs = P B with P = diag(T, T), θ = T q.
+    """
+    check_choice("coordinates", coordinates, ("absolute", "relative"))
+    x_eq = np.zeros(4) if x_eq is None else np.asarray(x_eq, float)
+    if x_eq.shape != (4,):
+        raise ShapeError(f"x_eq: expected shape (4,), found {x_eq.shape}")
+    if np.any(x_eq[2:] != 0):
+        raise BalancePinError(f"x_eq must have zero velocities, got {x_eq[2:].tolist()} rad/s")
+    x_rel = coords.absolute_to_relative(x_eq) if coordinates == "absolute" else x_eq
+    q, v = x_rel[:2], x_rel[2:]
+    if u_eq is None:
+        u_eq = equilibrium_input(model, q)
+    u_eq = np.atleast_1d(np.asarray(u_eq, float))
+    tau = model.joint_torque(q, v, u_eq)
+    m, d = model.pin_model, model.data
+    ddq_dq, ddq_dv, Minv = pin.computeABADerivatives(m, d, q, v, tau)
+    Minv = np.triu(Minv) + np.triu(Minv, 1).T
+    acc = pin.aba(m, d, q, v, tau)
+    if np.abs(acc).max() > 1e-8:
+        raise BalancePinError(f"not an equilibrium: q̈ = {acc.tolist()} rad/s² at x_eq, u_eq")
+    A = np.zeros((4, 4))
+    A[:2, 2:] = np.eye(2)
+    A[2:, :2] = ddq_dq - Minv @ model._K_spring
+    A[2:, 2:] = ddq_dv - Minv @ model._D_spring
+    B = np.vstack([np.zeros((2, model.nu)), Minv @ model.S])
+    if coordinates == "absolute":
+        A = coords.P @ A @ coords.P_INV
+        B = coords.P @ B
+    return LinearSystem(A=A, B=B, x_eq=x_eq, u_eq=u_eq, coordinates=coordinates)

@@ -1,0 +1,110 @@
+"""Linear-quadratic regulator on the linearized body, via python-control's ``lqr``.
+
+The thesis (§4.4, Annex A1) weights the absolute state (θ1, θ2, θ̇1, θ̇2) with
+Q = diag(500, 6500, 0, 0) and the input with R = 1; the control law is u = -K x.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import control
+import numpy as np
+
+from .errors import ControllabilityError, ParameterError, ShapeError
+
+__all__ = ["THESIS_Q", "THESIS_R", "LQRDesign", "lqr"]
+
+#: Thesis state weight (Annex A1), on the absolute state.
+THESIS_Q = np.diag([500.0, 6500.0, 0.0, 0.0])
+#: Thesis input weight (Annex A1).
+THESIS_R = np.eye(1)
+
+
+@dataclass
+class LQRDesign:
+    """Result of :func:`lqr`.
+
+    Attributes
+    ----------
+    K : ndarray, shape (nu, 4)
+        Gain; u = u_eq - K (x - x_eq), N·m per rad and per rad/s.
+    S : ndarray, shape (4, 4)
+        Solution of the algebraic Riccati equation (cost-to-go x'Sx).
+    poles : ndarray, shape (4,)
+        Closed-loop eigenvalues of A - B K, 1/s.
+    system : LinearSystem
+        The linear system it was designed on (its coordinates are K's).
+    Q, R : ndarray
+    """
+
+    K: np.ndarray
+    S: np.ndarray
+    poles: np.ndarray
+    system: object
+    Q: np.ndarray
+    R: np.ndarray
+
+    def __call__(self, x):
+        """u = u_eq - K (x - x_eq) for a state in the design's coordinates."""
+        x = np.asarray(x, float)
+        return self.system.u_eq - (x - self.system.x_eq) @ self.K.T
+
+
+def _as_matrix(name, M, n):
+    M = np.atleast_2d(np.asarray(M, dtype=float))
+    if M.shape == (1, n) and n > 1:  # a diagonal given as a vector
+        M = np.diag(M[0])
+    if M.shape != (n, n):
+        raise ShapeError(f"{name}: expected shape ({n}, {n}) or ({n},), found {M.shape}")
+    if not np.all(np.isfinite(M)):
+        raise ParameterError(f"{name} must be finite, got {M.tolist()}")
+    if not np.allclose(M, M.T, rtol=0, atol=1e-12 * max(1.0, np.abs(M).max())):
+        raise ParameterError(f"{name} must be symmetric, got {M.tolist()}")
+    return M
+
+
+def lqr(system, Q=None, R=None):
+    """Design an LQR for a :class:`~balance_pin.linearize.LinearSystem`.
+
+    Parameters
+    ----------
+    system : LinearSystem
+        A (4, 4), B (4, nu) in absolute or relative coordinates; Q weighs the same state.
+    Q : array_like, shape (4, 4) or (4,), optional
+        State weight, symmetric positive semidefinite. Default: the thesis's diag(500, 6500, 0, 0).
+    R : array_like, shape (nu, nu), (nu,) or scalar, optional
+        Input weight, symmetric positive definite. Default: identity.
+
+    Returns
+    -------
+    LQRDesign
+
+    Raises
+    ------
+    ShapeError, ParameterError, ControllabilityError
+        Wrong shapes (expected vs found), Q not PSD, R not PD, (A, B) not controllable.
+
+    Examples
+    --------
+    >>> import balance_pin as bp
+    >>> d = bp.lqr(bp.linearize(bp.load("thesis-case2")))
+    >>> [round(k, 1) for k in d.K[0]]
+    [-4694.5, -26.3, -1338.1, -163.0]
+    """
+    A, B = system.A, system.B
+    n, m = B.shape
+    Q = _as_matrix("Q", THESIS_Q if Q is None else Q, n)
+    R = _as_matrix("R", np.eye(m) if R is None else R, m)
+    if np.linalg.eigvalsh(Q).min() < -1e-10 * max(1.0, np.abs(Q).max()):
+        raise ParameterError(f"Q must be positive semidefinite, eigenvalues {np.linalg.eigvalsh(Q).tolist()}")
+    if np.linalg.eigvalsh(R).min() <= 0:
+        raise ParameterError(f"R must be positive definite, eigenvalues {np.linalg.eigvalsh(R).tolist()}")
+    rank = system.controllability_rank
+    if rank < n:
+        raise ControllabilityError(f"(A, B) is not controllable: controllability rank {rank}, expected {n}")
+    try:
+        K, S, E = control.lqr(A, B, Q, R)
+    except Exception as exc:  # python-control raises on an unstabilizable/undetectable pair
+        raise ControllabilityError(f"no LQR solution for this (A, B, Q, R): {exc}") from None
+    return LQRDesign(K=np.asarray(K), S=np.asarray(S), poles=np.asarray(E), system=system, Q=Q, R=R)
