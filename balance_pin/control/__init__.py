@@ -1,0 +1,13 @@
+"""Controllers: callables ``controller(t, x) -> u`` on the ABSOLUTE state.
+
+Every controller takes the thesis's absolute state x = (θ1, θ2, θ̇1, θ̇2) (rad,
+rad/s) and time t (s), and returns the input u, shape (nu,), in N·m for the
+model's actuation. Torque limits are applied by the simulator, not here.
+``make_controller(name, model, **options)`` builds one by name; :data:`CONTROLLERS`
+lists the names.
+"""
+
+from .base import CONTROLLERS, Controller, ZeroController, make_controller, register
+from .lqr import LQRController
+
+__all__ = ["Controller", "ZeroController", "LQRController", "CONTROLLERS", "make_controller", "register"]

@@ -1,0 +1,67 @@
+"""The controller interface and the registry of controllers by name."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import UnknownNameError
+
+#: name → factory(model, **options) -> Controller
+CONTROLLERS = {}
+
+
+def register(name):
+    """Class decorator: make the controller available as ``make_controller(name, ...)``.
+
+    The class must have a ``from_model(model, **options)`` classmethod.
+    """
+    def deco(cls):
+        CONTROLLERS[name] = cls.from_model
+        cls.registry_name = name
+        return cls
+    return deco
+
+
+def make_controller(name, model, **options):
+    """Build the controller ``name`` for ``model`` (options are the controller's)."""
+    if name not in CONTROLLERS:
+        raise UnknownNameError(f"unknown controller {name!r}; valid controllers: {', '.join(CONTROLLERS)}")
+    return CONTROLLERS[name](model, **options)
+
+
+class Controller:
+    """Base class: ``u = controller(t, x)`` with x the absolute state, shape (4,).
+
+    Attributes
+    ----------
+    nu : int
+        Number of inputs.
+    name : str
+    """
+
+    name = "controller"
+    nu = 1
+
+    def __call__(self, t, x):  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def reset(self):
+        """Clear internal state (supervisors, warm starts) before a new run."""
+
+
+@register("none")
+class ZeroController(Controller):
+    """No control: u = 0."""
+
+    name = "none"
+
+    def __init__(self, nu=1):
+        self.nu = nu
+        self._u = np.zeros(nu)
+
+    @classmethod
+    def from_model(cls, model, **options):
+        return cls(model.nu)
+
+    def __call__(self, t, x):
+        return self._u
