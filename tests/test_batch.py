@@ -1,0 +1,193 @@
+"""The batch engine computes the same dynamics as Pinocchio, and its closed loop is
+the same RK4 as a one-run-at-a-time loop on ``pin.aba``."""
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import balance_pin as bp
+from balance_pin import batch
+from balance_pin.control import make_controller
+from balance_pin.errors import ParameterError, ShapeError
+from balance_pin.model import BalanceModel
+
+#: Agreement with pin.aba: |q̈_batch - q̈_aba| <= TOL (1 + |q̈_aba|), q̈ in rad/s².
+TOL = 1e-10
+
+
+def _inertia(rng, mass, lever):
+    A = rng.normal(size=(3, 3))
+    I = A @ A.T * 0.05 + 0.05 * np.eye(3)  # a random SPD rotational inertia, kg·m²
+    return pin.Inertia(mass, np.asarray(lever, float), I)
+
+
+def off_axis_chain(rng, hip_axis="y"):
+    """A two-link chain whose centres of mass and hip are off the link axis, with
+    armature; hip_axis='x' makes the joint axes non-parallel (not planar)."""
+    pm = pin.Model()
+    j1 = pm.addJoint(0, pin.JointModelRY(), pin.SE3.Identity(), "ankle")
+    pm.appendBodyToJoint(j1, _inertia(rng, 30.0, [0.04, 0.02, 0.45]), pin.SE3.Identity())
+    hip = pin.JointModelRY() if hip_axis == "y" else pin.JointModelRX()
+    j2 = pm.addJoint(j1, hip, pin.SE3(np.eye(3), np.array([0.03, 0.0, 0.9])), "hip")
+    pm.appendBodyToJoint(j2, _inertia(rng, 38.0, [-0.05, 0.01, 0.3]), pin.SE3.Identity())
+    pm.armature = np.array([0.2, 0.1])
+    return pm
+
+
+def random_models():
+    rng = np.random.default_rng(7)
+    yield bp.load("thesis-case1")
+    yield bp.load("thesis-case2", hip_stiffness=2.0)
+    yield bp.load("thesis-case2", hip_stiffness=2.7, hip_spring="thesis-simulink", actuation="ankle+hip")
+    yield bp.load("subject-rods", hip_stiffness=40.0, hip_damping=3.0, actuation="hip")
+    yield bp.load("subject-prisms", actuation="ankle")
+    for _ in range(3):
+        yield bp.load("subject", height_m=float(rng.uniform(1.2, 2.2)), mass_kg=float(rng.uniform(30, 150)),
+                      inertia=str(rng.choice(["rods", "prisms"])), hip_stiffness=float(rng.uniform(0, 100)),
+                      hip_damping=float(rng.uniform(0, 10)), actuation="ankle+hip")
+    yield bp.load("double-pendulum", hip_stiffness=0.3)
+    yield BalanceModel(off_axis_chain(rng), name="off-axis", actuation="ankle+hip", hip_stiffness=5.0,
+                       hip_damping=1.0)
+
+
+@pytest.mark.parametrize("model", list(random_models()), ids=lambda m: f"{m.name}-{m.actuation}")
+def test_batch_dynamics_equals_pin_aba(model):
+    dyn = batch.BatchDynamics(model)
+    assert dyn.fast and dyn.engine == "planar-chain"
+    rng = np.random.default_rng(3)
+    n = 200
+    q = rng.uniform(-math.pi, math.pi, (n, 2))
+    v = rng.uniform(-8, 8, (n, 2))
+    u = rng.uniform(-300, 300, (n, model.nu))
+    acc = dyn.forward_dynamics(q, v, u)
+    ref = np.array([model.forward_dynamics(q[i], v[i], u[i]) for i in range(n)])
+    assert np.all(np.abs(acc - ref) <= TOL * (1 + np.abs(ref)))
+
+
+def test_identified_mass_matrix_is_the_thesis_closed_form():
+    # thesis eqs. 4.17-4.18 in relative coordinates: M11 = A1 + B2 + 2 A2 cos q2,
+    # M12 = B2 + A2 cos q2, M22 = B2 (A1 = J1 + m2 l1², A2 = m2 l1 lG2, B2 = J2 + m2 lG2²)
+    from closed_form import thesis_constants
+
+    model = bp.load("thesis-case2")
+    p = batch.identify(model)
+    c = thesis_constants(model.description)
+    np.testing.assert_allclose([p.a, p.e, p.d, p.hc, p.hs],
+                               [c["A1"] + c["B2"], c["B2"], c["B2"], c["A2"], 0.0], rtol=0, atol=1e-10)
+    # gravity potential (m1 lG1 + m2 l1) g cos θ1 + m2 g lG2 cos θ2
+    np.testing.assert_allclose([p.g1c, p.g1s, p.g2c, p.g2s], [c["A4"], 0, c["B4"], 0], rtol=0, atol=1e-10)
+
+
+def test_non_planar_chain_falls_back_to_aba_in_parallel():
+    rng = np.random.default_rng(11)
+    model = BalanceModel(off_axis_chain(rng, hip_axis="x"), name="non-planar", actuation="ankle+hip",
+                         hip_stiffness=3.0)
+    dyn = batch.BatchDynamics(model, num_threads=2)
+    assert not dyn.fast and dyn.engine == "pin.abaInParallel"
+    assert dyn.parameters.residual > 1e-3  # the planar form really does not hold
+    q = rng.uniform(-2, 2, (50, 2))
+    v = rng.uniform(-5, 5, (50, 2))
+    u = rng.uniform(-50, 50, (50, 2))
+    acc = dyn.forward_dynamics(q, v, u)
+    ref = np.array([model.forward_dynamics(q[i], v[i], u[i]) for i in range(50)])
+    assert np.all(np.abs(acc - ref) <= TOL * (1 + np.abs(ref)))
+
+
+def reference_rk4(model, x0, K, t_final, dt, limit=math.inf, hold=0, fall_limit=math.pi / 2):
+    """One run, one RK4 step at a time on pin.aba (model.state_derivative_absolute)."""
+    def u_of(x):
+        return np.clip(-K @ x, -limit, limit)
+
+    x = np.asarray(x0, float)
+    n = round(t_final / dt)
+    u = u_of(x)
+    for k in range(n):
+        if hold and k % hold == 0:
+            u = u_of(x)
+        f = (lambda y: model.state_derivative_absolute(y, u)) if hold else \
+            (lambda y: model.state_derivative_absolute(y, u_of(y)))
+        k1 = f(x)
+        k2 = f(x + 0.5 * dt * k1)
+        k3 = f(x + 0.5 * dt * k2)
+        k4 = f(x + dt * k3)
+        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        if np.any(np.abs(x[:2]) > fall_limit):
+            return x, "fell", k + 1
+    ok = np.all(np.abs(x[:2]) < 0.01) and np.all(np.abs(x[2:]) < 0.05)
+    return x, "stabilized" if ok else "not settled", n
+
+
+X0 = np.array([[0.05, 0.0, 0, 0], [0.0, 0.1, 0, 0], [0.1, 0.1, 0, 0], [-0.3, 0.2, 0, 0],
+               [0.02, -0.03, 0.1, -0.2]])
+
+
+@pytest.mark.parametrize("case", [
+    dict(name="thesis-case2", opts={}, limit=None, hold=0, t_final=2.0),
+    dict(name="thesis-case2", opts={"hip_stiffness": 2.0}, limit=150.0, hold=0, t_final=2.0),
+    dict(name="subject-prisms", opts={"actuation": "ankle+hip", "hip_stiffness": 30.0, "hip_damping": 2.0},
+         limit=200.0, hold=10, t_final=1.5),
+])
+def test_closed_loop_equals_one_run_at_a_time_rk4_on_aba(case):
+    model = bp.load(case["name"], **case["opts"])
+    ctrl = make_controller("lqr", model)
+    kw = {}
+    if case["hold"]:
+        kw = dict(control_mode="zoh", control_rate=1.0 / (case["hold"] * 1e-3))
+    res = batch.simulate_batch(model, X0, ctrl, t_final=case["t_final"], torque_limit=case["limit"], **kw)
+    assert res.engine == "planar-chain"
+    for i, x0 in enumerate(X0):
+        x_ref, outcome, steps = reference_rk4(model, x0, ctrl.K, case["t_final"], 1e-3,
+                                              limit=case["limit"] or math.inf, hold=case["hold"])
+        assert res.labels[i] == outcome
+        assert res.steps[i] == steps
+        np.testing.assert_allclose(res.x_final[i], x_ref, rtol=0, atol=1e-8)
+    # runs that recover and runs that do not are both compared
+    assert "stabilized" in set(res.labels) and len(set(res.labels)) >= 2
+
+
+def test_fallback_closed_loop_equals_fast_path():
+    model = bp.load("thesis-case2", hip_stiffness=2.0)
+    ctrl = make_controller("lqr", model)
+    x0 = np.vstack([X0, [[0.4, -0.4, 0, 0], [0.2, 0.0, 0, 0]]])
+    fast = batch.simulate_batch(model, x0, ctrl, t_final=1.5, torque_limit=400.0)
+    slow_dyn = batch.BatchDynamics(model, num_threads=2)
+    slow_dyn.fast = False  # force the pin.abaInParallel path
+    slow = batch.simulate_batch(model, x0, ctrl, t_final=1.5, torque_limit=400.0, dynamics=slow_dyn)
+    assert slow.engine == "pin.abaInParallel"
+    np.testing.assert_array_equal(fast.outcome, slow.outcome)
+    np.testing.assert_array_equal(fast.steps, slow.steps)
+    np.testing.assert_allclose(fast.x_final, slow.x_final, rtol=0, atol=1e-8)
+
+
+def test_runs_that_fall_stop_at_the_fall():
+    model = bp.load("thesis-case2")
+    ctrl = make_controller("lqr", model)
+    res = batch.simulate_batch(model, [[0.5, 0.5, 0, 0], [0.01, 0.0, 0, 0]], ctrl, t_final=5.0)
+    assert list(res.labels) == ["fell", "stabilized"]
+    assert res.steps[0] < 5000 and res.steps[1] == 5000
+    assert np.max(np.abs(res.x_final[0, :2])) > math.pi / 2
+    assert res.event_time[0] == pytest.approx(res.steps[0] * 1e-3) and np.isnan(res.event_time[1])
+    # the step before the fall was still inside the limit: rerun it one step shorter
+    t_prev = (res.steps[0] - 1) * 1e-3
+    prev = batch.simulate_batch(model, [[0.5, 0.5, 0, 0]], ctrl, t_final=round(t_prev, 6))
+    assert prev.labels[0] == "not settled"
+    assert np.max(np.abs(prev.x_final[0, :2])) <= math.pi / 2
+
+
+def test_linear_feedback_detection_and_bad_input():
+    model = bp.load("thesis-case2")
+    ctrl = make_controller("lqr", model)
+    assert batch.linear_feedback(ctrl).K.shape == (1, 4)
+    assert batch.linear_feedback(make_controller("none", model)) is None
+    with pytest.raises(ParameterError, match="linear state feedback"):
+        batch.simulate_batch(model, X0, make_controller("none", model))
+    with pytest.raises(ShapeError, match=r"expected shape \(N, 4\)"):
+        batch.simulate_batch(model, np.zeros((3, 2)), ctrl)
+    with pytest.raises(ParameterError, match="torque_limit"):
+        batch.simulate_batch(model, X0, ctrl, torque_limit=-1.0)
+    with pytest.raises(ParameterError, match="whole number of steps"):
+        batch.simulate_batch(model, X0, ctrl, control_mode="zoh", control_rate=300.0)
+    with pytest.raises(ValueError, match="control_mode"):
+        batch.simulate_batch(model, X0, ctrl, control_mode="sampled")
