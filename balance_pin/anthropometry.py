@@ -23,7 +23,6 @@ Sources
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 from .errors import check_choice, check_range
@@ -89,9 +88,11 @@ LENGTH_FRACTIONS = _table(
 
 #: Frontal breadths as a fraction of body height (-), Drillis & Contini.
 BREADTH_FRACTIONS = _table(
-    Parameter("hip", 0.191, "-", WINTER_F41, "hip breadth: legs+pelvis prism width, stance width"),
-    Parameter("chest", 0.174, "-", WINTER_F41, "chest breadth: torso prism width"),
-    Parameter("shoulder", 0.259, "-", WINTER_F41, "shoulder breadth: arms hang at +-half of it"),
+    Parameter("hip", 0.191, "-", WINTER_F41,
+              "hip breadth: legs+pelvis prism width (as the thesis's case 2), stance width"),
+    Parameter("chest", 0.174, "-", WINTER_F41, "chest breadth: width of the torso's visual box"),
+    Parameter("shoulder", 0.259, "-", WINTER_F41,
+              "shoulder breadth: torso prism width (as the thesis's case 2); arms hang at +-half of it"),
 )
 
 #: Dempster's segment mass fractions (reference values the thesis started from).
@@ -269,7 +270,7 @@ class Subject:
         l_legs, l_torso, l_head, l_arms = (self.length(n) for n in ("legs", "torso", "head", "arms"))
         m_legs, m_torso, m_head, m_arms = (self.mass(n) for n in ("legs", "torso", "head", "arms"))
         w_legs = self.breadth("hip") if prisms else 0.0
-        w_torso = self.breadth("chest") if prisms else 0.0
+        w_torso = self.breadth("shoulder") if prisms else 0.0
         b = self.breadth("shoulder") / 2.0
         arm_z = l_torso - l_arms / 2.0
         segs = {
@@ -346,6 +347,3 @@ THESIS_KELAS_SCRIPT = 2.7
 #: The stiffness (N·m/rad) that reproduces Table 5.8 (see docs/errata.md).
 THESIS_KELAS_TABLE_5_8 = 2.0
 
-
-def _is_close(a, b):
-    return math.isclose(a, b, rel_tol=0, abs_tol=1e-12)

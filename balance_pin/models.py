@@ -17,7 +17,7 @@ from .errors import ParameterError, UnknownNameError
 from .model import BalanceModel
 from .urdf import urdf_string
 
-__all__ = ["MODELS", "load", "example_robot_data_path"]
+__all__ = ["MODELS", "load", "from_description", "example_robot_data_path"]
 
 #: name → (one-line description, defaults)
 MODELS = {
@@ -110,9 +110,23 @@ def load(name, *, actuation=None, hip_stiffness=0.0, hip_spring=None, hip_dampin
         return BalanceModel(pm, name=name, actuation=actuation, hip_stiffness=hip_stiffness,
                             hip_spring=hip_spring, hip_damping=hip_damping, urdf=xml)
     desc, subject = _description(name, inertia, height_m, mass_kg)
+    model = from_description(desc, name=name, actuation=actuation, hip_stiffness=hip_stiffness,
+                             hip_spring=hip_spring, hip_damping=hip_damping)
+    model.subject = subject
+    return model
+
+
+def from_description(desc, *, name=None, actuation="thesis", hip_stiffness=0.0,
+                     hip_spring="physical", hip_damping=0.0):
+    """Build a :class:`BalanceModel` from a :class:`~balance_pin.description.BodyDescription`.
+
+    The description is turned into URDF (yourdfpy) and loaded by Pinocchio, so a
+    modified description (e.g. a parameter scaled by 10 % for a sensitivity study,
+    via ``dataclasses.replace``) goes through the same path as the registry's models.
+    """
     xml = urdf_string(desc)
     pm = pin.buildModelFromXML(xml)
-    model = BalanceModel(pm, name=name, actuation=actuation, hip_stiffness=hip_stiffness,
+    model = BalanceModel(pm, name=name or desc.name, actuation=actuation, hip_stiffness=hip_stiffness,
                          hip_spring=hip_spring, hip_damping=hip_damping, description=desc, urdf=xml)
-    model.subject = subject
+    model.subject = None
     return model
