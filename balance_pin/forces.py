@@ -1,0 +1,295 @@
+"""Floor forces on the legs and whether a real floor could supply them.
+
+Sign convention (balance-pin's): the force and moment are those exerted ON the
+legs (link 1) BY the floor at the ankle point O. The vertical axis is +z, up
+(opposite to gravity); the horizontal axis is +x, the direction a positive θ
+tips the body (x = l sin θ, as the thesis's eq. 4.33); the moment is about the
+ankle axis, positive in the direction of positive θ. At rest upright the
+vertical force is +m g (the floor pushes up).
+
+The forces come from Pinocchio: ``pin.rnea`` with the joint accelerations of a
+trajectory, then the spatial force the ankle joint transmits from the floor to
+link 1 (``data.f[1]``), rotated to the world axes. The Newton balance they
+satisfy is F = m1 a_G1 + m2 a_G2 + (m1 + m2) g ẑ − F_push.
+
+The thesis's eqs. 4.39–4.40 have a sign slip (its F21 should be +m2 a_G2 + m2 g,
+not −); :func:`thesis_floor_force` evaluates them as printed, for comparison only.
+
+Angle convention: functions taking ``q, v, a`` use Pinocchio's RELATIVE
+coordinates (θ1, θ2 − θ1); :func:`thesis_floor_force` takes ABSOLUTE angles.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import BalancePinError, ShapeError, check_range
+from .perturbations import floor_axes
+
+__all__ = ["FloorForces", "Feasibility", "floor_forces", "feasibility", "center_of_pressure",
+           "default_stance_width", "has_ankle_torque", "thesis_floor_force", "DEFAULT_MU"]
+
+#: Default static friction coefficient between feet and floor.
+DEFAULT_MU = 0.8
+#: Hip breadth as a fraction of body height (Winter, Fig. 4.1): the default stance width.
+HIP_BREADTH_FRACTION = 0.191
+
+
+@dataclass
+class FloorForces:
+    """Floor reaction on the legs along a trajectory (see the module's sign convention).
+
+    Attributes
+    ----------
+    force : ndarray, shape (N, 2)
+        (horizontal x, vertical z) force ON the legs BY the floor at O, N.
+    moment : ndarray, shape (N,)
+        Moment about the ankle axis at O, N·m (positive toward positive θ).
+    cop : ndarray, shape (N,)
+        Centre of pressure on the floor, m along x from O: −moment / vertical
+        (NaN where the vertical force is not positive).
+    """
+
+    force: np.ndarray
+    moment: np.ndarray
+    cop: np.ndarray
+
+
+@dataclass
+class Feasibility:
+    """Per-step and summarised contact feasibility of a floor force trajectory.
+
+    Attributes
+    ----------
+    unilateral : ndarray of bool, shape (N,)
+        The floor pushes: vertical force > 0.
+    friction : ndarray of bool, shape (N,)
+        |horizontal| ≤ mu · vertical (no slipping).
+    cop_inside : ndarray of bool, shape (N,)
+        |cop| ≤ stance_width / 2 (centre of pressure between the feet).
+    feasible : ndarray of bool, shape (N,)
+        All three.
+    mu : float
+    stance_width : float
+        m.
+    cop_applies : bool
+        Whether the model has an ankle torque (otherwise the moment at O is
+        zero and the centre of pressure stays at O).
+    t : ndarray, shape (N,), optional
+        s, for the summary's first-violation time.
+    """
+
+    unilateral: np.ndarray
+    friction: np.ndarray
+    cop_inside: np.ndarray
+    feasible: np.ndarray
+    mu: float
+    stance_width: float
+    cop_applies: bool
+    min_vertical: float = float("nan")
+    max_friction_ratio: float = float("nan")
+    max_abs_cop: float = float("nan")
+    t: np.ndarray = field(default=None, repr=False)
+
+    @property
+    def all_feasible(self):
+        """True if every step is feasible."""
+        return bool(np.all(self.feasible))
+
+    def first_violation(self):
+        """(time s or index, [names of violated checks]) of the first infeasible step, or (None, [])."""
+        bad = np.flatnonzero(~self.feasible)
+        if bad.size == 0:
+            return None, []
+        i = int(bad[0])
+        names = [n for n, arr in (("unilateral", self.unilateral), ("friction", self.friction),
+                                  ("cop", self.cop_inside)) if not arr[i]]
+        when = float(self.t[i]) if self.t is not None else i
+        return when, names
+
+    def summary(self):
+        """Plain-data summary (JSON-ready)."""
+        when, names = self.first_violation()
+        return {
+            "feasible": self.all_feasible,
+            "fraction_feasible": float(np.mean(self.feasible)) if self.feasible.size else 1.0,
+            "unilateral_ok": bool(np.all(self.unilateral)),
+            "friction_ok": bool(np.all(self.friction)),
+            "cop_ok": bool(np.all(self.cop_inside)),
+            "first_violation_time": when,
+            "first_violation": names,
+            "min_vertical_N": self.min_vertical,
+            "max_friction_ratio": self.max_friction_ratio,
+            "max_abs_cop_m": self.max_abs_cop,
+            "mu": self.mu,
+            "stance_width_m": self.stance_width,
+            "cop_applies": self.cop_applies,
+        }
+
+
+def _as_traj(name, x, n=2):
+    x = np.asarray(x, float)
+    if x.ndim == 1:
+        x = x[None, :]
+    if x.ndim != 2 or x.shape[1] != n:
+        raise ShapeError(f"{name}: expected shape (N, {n}) or ({n},), found {x.shape}")
+    return x
+
+
+def floor_forces(model, q, v, a, fext=None):
+    """Force and moment of the floor on the legs at O, from ``pin.rnea``.
+
+    Parameters
+    ----------
+    model : BalanceModel
+    q, v, a : array_like, shape (N, 2) or (2,)
+        RELATIVE joint angles (rad), velocities (rad/s) and accelerations (rad/s²).
+    fext : sequence, optional
+        Per sample, a list of external ``pin.Force`` per joint (local frames),
+        as :meth:`balance_pin.perturbations.Disturbances.link_forces` gives; or None.
+
+    Returns
+    -------
+    FloorForces
+        force (N, 2) N as (horizontal, vertical); moment (N,) N·m; cop (N,) m.
+    """
+    q, v, a = _as_traj("q", q), _as_traj("v", v), _as_traj("a", a)
+    if not (q.shape == v.shape == a.shape):
+        raise ShapeError(f"q, v, a must have the same shape, found {q.shape}, {v.shape}, {a.shape}")
+    axis, horizontal, up = floor_axes(model)
+    pm = model.pin_model
+    data = pm.createData()
+    n = q.shape[0]
+    force = np.empty((n, 2))
+    moment = np.empty(n)
+    for i in range(n):
+        if fext is not None and fext[i] is not None:
+            pin.rnea(pm, data, q[i], v[i], a[i], fext[i])
+        else:
+            pin.rnea(pm, data, q[i], v[i], a[i])
+        R = data.oMi[1].rotation  # f[1] is about the ankle joint's origin O, in its local axes
+        f = data.f[1]
+        F = R @ f.linear
+        M = R @ f.angular
+        force[i] = (horizontal @ F, up @ F)
+        moment[i] = axis @ M
+    return FloorForces(force=force, moment=moment, cop=center_of_pressure(force, moment))
+
+
+def center_of_pressure(force, moment):
+    """Centre of pressure x_p = −M / F_z (m from O along the horizontal axis).
+
+    The floor's resultant (F_x, F_z) acting at (x_p, 0) has moment −x_p F_z about
+    the ankle axis at O. NaN where F_z ≤ 0 (no contact to press on).
+    """
+    force = _as_traj("force", force)
+    moment = np.atleast_1d(np.asarray(moment, float))
+    fz = force[:, 1]
+    cop = np.full(fz.shape, np.nan)
+    ok = fz > 0
+    cop[ok] = -moment[ok] / fz[ok]
+    return cop
+
+
+def has_ankle_torque(model):
+    """True if the model can put a torque on the ankle joint (an input, or the thesis-form spring)."""
+    spring_on_ankle = model.hip_spring in ("thesis", "thesis-simulink") and model.hip_stiffness > 0
+    return bool(np.any(model.S[0] != 0) or spring_on_ankle)
+
+
+def default_stance_width(model):
+    """Distance between the feet, m: the subject's hip breadth (0.191 H).
+
+    From ``model.subject`` when it has one, else the description's visual stance
+    width (the thesis presets use the 1.75 m subject), else 0.191 · 1.75 m.
+    """
+    subject = getattr(model, "subject", None)
+    if subject is not None:
+        return float(subject.stance_width)
+    desc = getattr(model, "description", None)
+    if desc is not None and "stance_width" in desc.visual:
+        return float(desc.visual["stance_width"])
+    return HIP_BREADTH_FRACTION * 1.75
+
+
+def feasibility(floor, mu=DEFAULT_MU, stance_width=None, model=None, t=None):
+    """Check the floor forces a real, flat, frictional floor could supply.
+
+    Parameters
+    ----------
+    floor : FloorForces
+    mu : float
+        Static friction coefficient (default 0.8), in [0, 10].
+    stance_width : float, optional
+        Distance between the feet, m; the centre of pressure must satisfy
+        |cop| ≤ stance_width / 2. Default :func:`default_stance_width` of ``model``.
+    model : BalanceModel, optional
+        For the default stance width and whether the model has an ankle torque.
+    t : array_like, shape (N,), optional
+        Sample times, s.
+
+    Returns
+    -------
+    Feasibility
+    """
+    mu = check_range("mu", mu, 0.0, 10.0)
+    if stance_width is None:
+        if model is None:
+            raise BalancePinError("feasibility needs stance_width or model")
+        stance_width = default_stance_width(model)
+    stance_width = check_range("stance_width", stance_width, 0.0, 5.0, unit="m")
+    fx, fz = floor.force[:, 0], floor.force[:, 1]
+    unilateral = fz > 0
+    friction = np.abs(fx) <= mu * np.where(unilateral, fz, 0.0)
+    cop_inside = unilateral & (np.abs(np.nan_to_num(floor.cop, nan=np.inf)) <= stance_width / 2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(unilateral, np.abs(fx) / fz, np.inf)
+    n = fz.size
+    return Feasibility(
+        unilateral=unilateral, friction=friction, cop_inside=cop_inside,
+        feasible=unilateral & friction & cop_inside, mu=mu, stance_width=stance_width,
+        cop_applies=has_ankle_torque(model) if model is not None else True,
+        min_vertical=float(fz.min()) if n else float("nan"),
+        max_friction_ratio=float(ratio.max()) if n else float("nan"),
+        max_abs_cop=float(np.nanmax(np.abs(floor.cop))) if n and np.any(unilateral) else float("nan"),
+        t=None if t is None else np.asarray(t, float),
+    )
+
+
+def thesis_floor_force(description, theta, dtheta, ddtheta, g=9.81):
+    """THE THESIS'S printed floor force, eqs. 4.36, 4.39 and 4.40 (with its sign slip).
+
+    F01x = m1 ẍG1 − m2 ẍG2 and F01y = m1 ÿG1 − m2 ÿG2 − m2 g + m1 g, so at rest
+    F01y = (m1 − m2) g (≈ −52 N with Annex A1's masses) instead of the weight.
+    Use :func:`floor_forces` for the correct reaction; this exists to set the
+    thesis's numbers beside it.
+
+    Parameters
+    ----------
+    description : BodyDescription
+        m1, m2 (kg), l1, lG1, lG2 (m).
+    theta, dtheta, ddtheta : array_like, shape (N, 2) or (2,)
+        ABSOLUTE angles (rad), velocities (rad/s), accelerations (rad/s²).
+    g : float
+        m/s².
+
+    Returns
+    -------
+    ndarray, shape (N, 2)
+        (F01x, F01y) in N, x horizontal and y up as the thesis's Fig. 4.4.
+    """
+    th, dth, ddth = _as_traj("theta", theta), _as_traj("dtheta", dtheta), _as_traj("ddtheta", ddtheta)
+    d = description
+    s1, c1, s2, c2 = np.sin(th[:, 0]), np.cos(th[:, 0]), np.sin(th[:, 1]), np.cos(th[:, 1])
+    w1, w2, a1, a2 = dth[:, 0], dth[:, 1], ddth[:, 0], ddth[:, 1]
+    # eq. 4.33 differentiated twice (the thesis's Annex A4 blocks) and eq. 4.36
+    ddxG1 = d.lG1 * (a1 * c1 - w1**2 * s1)
+    ddyG1 = d.lG1 * (-a1 * s1 - w1**2 * c1)
+    ddxG2 = d.l1 * (a1 * c1 - w1**2 * s1) + d.lG2 * (a2 * c2 - w2**2 * s2)
+    ddyG2 = -d.l1 * (a1 * s1 + w1**2 * c1) - d.lG2 * (a2 * s2 + w2**2 * c2)
+    F01x = d.m1 * ddxG1 - d.m2 * ddxG2  # eq. 4.39 as printed
+    F01y = d.m1 * ddyG1 - d.m2 * ddyG2 - d.m2 * g + d.m1 * g  # eq. 4.40 as printed
+    return np.column_stack([F01x, F01y])

@@ -1,0 +1,189 @@
+"""The result of a simulation: time series, outcome, and writers (CSV, DataFrame).
+
+Angle convention: ``x`` is the thesis's ABSOLUTE state (θ1, θ2, θ̇1, θ̇2) in rad and
+rad/s; ``q``, ``v`` are Pinocchio's RELATIVE (θ1, θ2 − θ1) and their rates.
+Floor forces follow :mod:`balance_pin.forces` (ON the legs BY the floor, +z up).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .io import atomic_write
+
+__all__ = ["SimulationResult", "OUTCOMES"]
+
+#: Possible outcomes of a run.
+OUTCOMES = ("stabilized", "fell", "diverged", "not settled")
+
+
+def _json_float(x):
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+@dataclass
+class SimulationResult:
+    """Sampled trajectory of a closed-loop run and what happened.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Sample times, s.
+    x : ndarray, shape (N, 4)
+        ABSOLUTE state (θ1, θ2, θ̇1, θ̇2), rad and rad/s.
+    q, v : ndarray, shape (N, 2)
+        RELATIVE joint angles (θ1, θ2 − θ1), rad, and their rates, rad/s.
+    ddtheta : ndarray, shape (N, 2)
+        Absolute angular accelerations (θ̈1, θ̈2), rad/s², of the simulated system
+        (the linear one for ``linear=True``).
+    u : ndarray, shape (N, nu)
+        Applied input after saturation, N·m.
+    tau_dist : ndarray, shape (N, 2)
+        External joint torques of the pulses and pushes, relative coordinates, N·m.
+    grf : ndarray, shape (N, 2)
+        Floor force on the legs at O, (horizontal x, vertical z), N.
+    ankle_moment : ndarray, shape (N,)
+        Floor moment on the legs about the ankle axis at O, N·m.
+    com : ndarray, shape (N, 2)
+        Whole-body centre of mass (x, z), m.
+    cop : ndarray, shape (N,)
+        Centre of pressure, m along x from O (NaN without contact).
+    feasibility : Feasibility
+        Per-step and summarised floor-contact checks.
+    outcome : str
+        One of :data:`OUTCOMES`.
+    event_time : float or None
+        s: when it fell (|θ1| or |θ2| reached ``fall_limit``) or diverged.
+    settling_time : float or None
+        s: the last sample time at which |θ1| or |θ2| ≥ ``settle_tol`` (0.0 if
+        never), for a run that stabilized; None otherwise.
+    peaks : dict
+        Largest absolute values over the samples: 'theta1', 'theta2' (rad),
+        'dtheta1', 'dtheta2' (rad/s), 'u' (N·m, list per input), 'grf_x',
+        'grf_z' (N), 'ankle_moment' (N·m); 'grf_z_min' (N, signed minimum).
+    control_mode : str
+        'continuous' (controller at every integrator stage) or 'zoh'.
+    control_rate : float or None
+        Hz, for 'zoh'.
+    integrator : str
+        'adaptive' or 'rk4'.
+    linear : bool
+        True if the linearized system was simulated.
+    model_name : str
+    message : str
+        What the integrator said (why it stopped).
+    options : dict
+        The run's settings (tolerances, steps, limits, perturbations).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    ddtheta: np.ndarray
+    u: np.ndarray
+    tau_dist: np.ndarray
+    grf: np.ndarray
+    ankle_moment: np.ndarray
+    com: np.ndarray
+    cop: np.ndarray
+    feasibility: object
+    outcome: str
+    event_time: float | None
+    settling_time: float | None
+    peaks: dict
+    control_mode: str
+    control_rate: float | None
+    integrator: str
+    linear: bool
+    model_name: str
+    message: str = ""
+    options: dict = field(default_factory=dict)
+
+    def __repr__(self):
+        extra = ""
+        if self.outcome == "stabilized":
+            extra = f", settling_time={self.settling_time:.3f} s"
+        elif self.event_time is not None:
+            extra = f", event_time={self.event_time:.3f} s"
+        return (f"SimulationResult(model={self.model_name!r}, outcome={self.outcome!r}{extra}, "
+                f"samples={self.t.size}, integrator={self.integrator!r}, control_mode={self.control_mode!r}, "
+                f"linear={self.linear})")
+
+    @property
+    def nu(self):
+        """Number of inputs."""
+        return self.u.shape[1]
+
+    def summary(self):
+        """Outcome, settling time, peaks and feasibility as plain data (JSON-ready)."""
+        peaks = {k: ([_json_float(x) for x in v] if isinstance(v, list) else _json_float(v))
+                 for k, v in self.peaks.items()}
+        return {
+            "model": self.model_name,
+            "outcome": self.outcome,
+            "event_time": _json_float(self.event_time),
+            "settling_time": _json_float(self.settling_time),
+            "peaks": peaks,
+            "feasibility": {k: (_json_float(v) if isinstance(v, float) else v)
+                            for k, v in self.feasibility.summary().items()},
+            "integrator": self.integrator,
+            "control_mode": self.control_mode,
+            "control_rate": self.control_rate,
+            "linear": self.linear,
+            "t_final": _json_float(self.t[-1]) if self.t.size else None,
+            "message": self.message,
+        }
+
+    def columns(self):
+        """(names, 2-D array) of the CSV columns, SI units, absolute angles first.
+
+        Names: t [s]; theta1, theta2 [rad] (absolute); dtheta1, dtheta2 [rad/s];
+        ddtheta1, ddtheta2 [rad/s²]; q2 [rad] (hip angle θ2 − θ1); u (or u1, u2
+        for two inputs) [N·m]; tau_dist1, tau_dist2 [N·m] (external, relative
+        joints); grf_x [N] (horizontal floor force on the legs); grf_y [N]
+        (vertical, up: the thesis's y); ankle_moment [N·m]; com_x, com_z [m];
+        cop [m]; feasible [0/1].
+        """
+        u_names = ["u"] if self.nu == 1 else [f"u{i + 1}" for i in range(self.nu)]
+        names = (["t", "theta1", "theta2", "dtheta1", "dtheta2", "ddtheta1", "ddtheta2", "q2"]
+                 + u_names + ["tau_dist1", "tau_dist2", "grf_x", "grf_y", "ankle_moment",
+                              "com_x", "com_z", "cop", "feasible"])
+        data = np.column_stack([
+            self.t, self.x, self.ddtheta, self.q[:, 1], self.u, self.tau_dist, self.grf,
+            self.ankle_moment, self.com, self.cop, self.feasibility.feasible.astype(float),
+        ])
+        return names, data
+
+    def to_csv(self, path, force=False):
+        """Write the time series as CSV with a header row (see :meth:`columns`), atomically.
+
+        An existing file is replaced only with ``force``; returns the path.
+        """
+        names, data = self.columns()
+
+        def write(f):
+            w = csv.writer(f, lineterminator="\n")
+            w.writerow(names)
+            for row in data:
+                w.writerow([repr(float(x)) if math.isfinite(x) else "nan" for x in row])
+
+        return atomic_write(path, write, force=force)
+
+    def to_dataframe(self):
+        """The time series as a ``pandas.DataFrame`` (columns of :meth:`columns`)."""
+        try:
+            import pandas as pd
+        except ImportError as exc:  # pragma: no cover - pandas is a test extra
+            raise ImportError("to_dataframe needs pandas: pip install pandas") from exc
+        names, data = self.columns()
+        df = pd.DataFrame(data, columns=names)
+        df["feasible"] = df["feasible"].astype(bool)
+        return df
