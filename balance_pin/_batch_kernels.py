@@ -62,16 +62,19 @@ def _torque(q1, q2, v1, v2, S, Kfb, x_eq, u_eq, lim):
 
 @njit(parallel=True, cache=True)
 def closed_loop_rk4(x0, p, S, K, D, Kfb, x_eq, u_eq, lim, dt, n_steps, hold, fall_limit,
-                    settle_angle, settle_rate, diverge_rate, out_x, out_code, out_steps):
+                    settle_angle, settle_rate, diverge_rate, out_x, out_code, out_steps, out_event):
     """Integrate every run of x0 (N, 4, relative) with RK4; write final state,
-    outcome code and steps taken. hold = 0: feedback at every stage; hold = n:
-    zero-order hold over n steps."""
+    outcome code, steps taken and event time. hold = 0: feedback at every stage;
+    hold = n: zero-order hold over n steps. A fall is located inside its step by
+    linear interpolation of the angles (as ``simulate``'s RK4): the final state
+    and event time are those of the crossing."""
     N = x0.shape[0]
     h2 = 0.5 * dt
     h6 = dt / 6.0
     for i in prange(N):
         q1, q2, v1, v2 = x0[i, 0], x0[i, 1], x0[i, 2], x0[i, 3]
         code = NOT_SETTLED
+        event = math.nan
         k = 0
         th1 = 0.0
         th2 = 0.0
@@ -100,6 +103,7 @@ def closed_loop_rk4(x0, p, S, K, D, Kfb, x_eq, u_eq, lim, dt, n_steps, hold, fal
                 c1_, c2_ = _rhs(zq1, zq2, zv1, zv2, ht1, ht2, p, K, D)
                 wq1, wq2, wv1, wv2 = q1 + dt * zv1, q2 + dt * zv2, v1 + dt * c1_, v2 + dt * c2_
                 d1, d2 = _rhs(wq1, wq2, wv1, wv2, ht1, ht2, p, K, D)
+            pq1, pq2, pv1, pv2 = q1, q2, v1, v2
             q1 = q1 + h6 * (v1 + 2.0 * yv1 + 2.0 * zv1 + wv1)
             q2 = q2 + h6 * (v2 + 2.0 * yv2 + 2.0 * zv2 + wv2)
             v1 = v1 + h6 * (a1 + 2.0 * b1 + 2.0 * c1_ + d1)
@@ -112,9 +116,24 @@ def closed_loop_rk4(x0, p, S, K, D, Kfb, x_eq, u_eq, lim, dt, n_steps, hold, fal
             if not (math.isfinite(th1) and math.isfinite(th2) and math.isfinite(w1)
                     and math.isfinite(w2)) or abs(w1) > diverge_rate or abs(w2) > diverge_rate:
                 code = DIVERGED
+                event = (k - 1) * dt
                 break
-            if abs(th1) > fall_limit or abs(th2) > fall_limit:
+            o1 = abs(th1) - fall_limit
+            o2 = abs(th2) - fall_limit
+            if o1 >= 0.0 or o2 >= 0.0:
                 code = FELL
+                frac = 1.0
+                if o1 >= 0.0:
+                    u1 = fall_limit - abs(pq1)
+                    frac = min(frac, u1 / (u1 + o1))
+                if o2 >= 0.0:
+                    u2 = fall_limit - abs(pq1 + pq2)
+                    frac = min(frac, u2 / (u2 + o2))
+                q1 = pq1 + frac * (q1 - pq1)
+                q2 = pq2 + frac * (q2 - pq2)
+                v1 = pv1 + frac * (v1 - pv1)
+                v2 = pv2 + frac * (v2 - pv2)
+                event = (k - 1 + frac) * dt
                 break
         if code == NOT_SETTLED:
             if (abs(q1) < settle_angle and abs(q1 + q2) < settle_angle
@@ -126,6 +145,7 @@ def closed_loop_rk4(x0, p, S, K, D, Kfb, x_eq, u_eq, lim, dt, n_steps, hold, fal
         out_x[i, 3] = v2
         out_code[i] = code
         out_steps[i] = k
+        out_event[i] = event
     return 0
 
 
@@ -135,4 +155,4 @@ def warm_up():
     closed_loop_rk4(x, np.array([1.0, 0.5, 0.5, 0.1, 0.0, 1.0, 0.0, 1.0, 0.0]), np.ones((2, 1)),
                     np.zeros((2, 2)), np.zeros((2, 2)), np.zeros((1, 4)), np.zeros(4), np.zeros(1),
                     np.full(1, np.inf), 1e-3, 1, 0, 1.0, 0.01, 0.05, 1e3, np.empty((1, 4)),
-                    np.empty(1, np.int8), np.empty(1, np.int64))
+                    np.empty(1, np.int8), np.empty(1, np.int64), np.empty(1))

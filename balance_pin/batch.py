@@ -287,7 +287,9 @@ class LinearFeedback:
 
 def linear_feedback(controller):
     """The :class:`LinearFeedback` a controller is, or None if it is not a linear
-    state feedback (only :class:`LinearFeedback` and the 'lqr' controller are)."""
+    state feedback (only :class:`LinearFeedback`, the 'lqr' controller and the
+    'none' controller are; subclasses may add state and are not assumed linear)."""
+    from .control.base import ZeroController
     from .control.lqr import LQRController
 
     if isinstance(controller, LinearFeedback):
@@ -295,6 +297,8 @@ def linear_feedback(controller):
     if type(controller) is LQRController:
         return LinearFeedback(np.asarray(controller.K, float), np.asarray(controller.x_eq, float),
                               np.asarray(controller.u_eq, float))
+    if type(controller) is ZeroController:
+        return LinearFeedback(np.zeros((controller.nu, 4)), np.zeros(4), np.zeros(controller.nu))
     return None
 
 
@@ -306,11 +310,13 @@ class BatchResult:
     ----------
     x0, x_final : ndarray, shape (N, 4)
         Initial state and state at the end of each run (ABSOLUTE (θ1, θ2, θ̇1, θ̇2)
-        in rad, rad/s); a run that fell or diverged ends at that event.
+        in rad, rad/s); a run that fell ends at the crossing of the fall limit
+        (interpolated inside its last step), one that diverged at its non-finite state.
     outcome : ndarray of int8, shape (N,)
         Index into :data:`OUTCOMES`.
     event_time : ndarray, shape (N,)
-        Time of the fall or divergence (s), NaN otherwise.
+        Time of the fall (crossing interpolated inside the step) or of the start
+        of the step that diverged (s), NaN otherwise.
     steps : ndarray of int, shape (N,)
         Integration steps taken (runs that fall stop early).
     dt, t_final : float
@@ -368,7 +374,7 @@ def _hold_steps(control_mode, control_rate, dt):
 
 def simulate_batch(model, x0, controller, t_final=5.0, *, dt=1e-3, torque_limit=None,
                    control_mode="continuous", control_rate=None, fall_limit=math.pi / 2,
-                   settle_angle=0.01, settle_rate=0.05, diverge_rate=1e3, dynamics=None,
+                   settle_angle=0.01, settle_rate=0.05, diverge_rate=math.inf, dynamics=None,
                    progress=False, chunk=2048):
     """Closed-loop RK4 runs of a linear state feedback, many initial states at once.
 
@@ -391,13 +397,14 @@ def simulate_batch(model, x0, controller, t_final=5.0, *, dt=1e-3, torque_limit=
     control_rate : float, optional
         Hz, for 'zoh'.
     fall_limit : float
-        A run falls when |θ1| or |θ2| exceeds it after a step (rad); it stops there.
+        A run falls when |θ1| or |θ2| reaches it at the end of a step (rad); it
+        stops there (as :func:`balance_pin.simulate.simulate`). None: never.
     settle_angle, settle_rate : float
         A run that did not fall counts as stabilized when its final |θ_i| < settle_angle
         (rad) and |θ̇_i| < settle_rate (rad/s); otherwise 'not settled'.
     diverge_rate : float
         A run diverges (and stops) if its state is not finite or an angular rate
-        exceeds this (rad/s).
+        exceeds this (rad/s; default ∞: non-finite only, as ``simulate``).
     dynamics : BatchDynamics, optional
         Reuse an identified model.
     progress : bool
@@ -420,7 +427,11 @@ def simulate_batch(model, x0, controller, t_final=5.0, *, dt=1e-3, torque_limit=
         raise ParameterError("x0 must be finite")
     check_range("dt", dt, 1e-6, 0.1, unit="s")
     check_range("t_final", t_final, 0.0, 1e5, unit="s")
-    check_range("fall_limit", fall_limit, 1e-3, 1e3, unit="rad")
+    fall_limit = math.inf if fall_limit is None else fall_limit
+    if fall_limit != math.inf:
+        check_range("fall_limit", fall_limit, 1e-3, 1e3, unit="rad")
+    if diverge_rate != math.inf:
+        check_range("diverge_rate", diverge_rate, 1e-3, 1e12, unit="rad/s")
     dyn = dynamics if dynamics is not None else BatchDynamics(model)
     nu = dyn.parameters.S.shape[1]
     K = np.ascontiguousarray(fb.K, float).reshape(nu, 4)
@@ -438,6 +449,7 @@ def simulate_batch(model, x0, controller, t_final=5.0, *, dt=1e-3, torque_limit=
     out_x = np.empty_like(x_rel)
     code = np.empty(N, np.int8)
     steps = np.empty(N, np.int64)
+    event = np.empty(N)
     args = (K, np.asarray(fb.x_eq, float), np.asarray(fb.u_eq, float), lim, dt, n_steps, hold,
             fall_limit, settle_angle, settle_rate, diverge_rate)
     bar = None
@@ -450,24 +462,23 @@ def simulate_batch(model, x0, controller, t_final=5.0, *, dt=1e-3, torque_limit=
         for s in range(0, N, chunk):
             sl = slice(s, min(N, s + chunk))
             closed_loop_rk4(x_rel[sl], p.vector, np.ascontiguousarray(p.S), p.K_spring, p.D_spring,
-                            *args, out_x[sl], code[sl], steps[sl])
+                            *args, out_x[sl], code[sl], steps[sl], event[sl])
             if bar is not None:
                 bar.update(sl.stop - sl.start)
     else:
-        _closed_loop_pool(dyn, x_rel, *args, out_x, code, steps, bar)
+        _closed_loop_pool(dyn, x_rel, *args, out_x, code, steps, event, bar)
     if bar is not None:
         bar.close()
     inv = np.empty(N, np.int64)
     inv[order] = np.arange(N)
-    out_x, code, steps = out_x[inv], code[inv], steps[inv]
-    event = np.where((code == FELL) | (code == DIVERGED), steps * dt, np.nan)
+    out_x, code, steps, event = out_x[inv], code[inv], steps[inv], event[inv]
     return BatchResult(x0=x0, x_final=coords.relative_to_absolute(out_x), outcome=code,
                        event_time=event, steps=steps, dt=dt, t_final=float(t_final),
                        engine=dyn.engine, wall_time_s=time.perf_counter() - t0)
 
 
 def _closed_loop_pool(dyn, x_rel, K, x_eq, u_eq, lim, dt, n_steps, hold, fall_limit,
-                      settle_angle, settle_rate, diverge_rate, out_x, code, steps, bar):
+                      settle_angle, settle_rate, diverge_rate, out_x, code, steps, event, bar):
     """The same loop as the compiled kernel, vectorized over the runs still going,
     with accelerations from ``pin.abaInParallel`` (the fallback path)."""
     N = len(x_rel)
@@ -475,6 +486,7 @@ def _closed_loop_pool(dyn, x_rel, K, x_eq, u_eq, lim, dt, n_steps, hold, fall_li
     active = np.arange(N)
     code[:] = NOT_SETTLED
     steps[:] = n_steps
+    event[:] = np.nan
 
     def control(xr):
         xa = xr @ coords.P.T
@@ -506,15 +518,24 @@ def _closed_loop_pool(dyn, x_rel, K, x_eq, u_eq, lim, dt, n_steps, hold, fall_li
             y = xa_ + dt * k3
             k4 = f(y, control(y))
         xn = xa_ + (dt / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        th = np.abs(xn[:, :2] @ coords.T.T)
+        w = np.abs(xn[:, 2:] @ coords.T.T)
+        with np.errstate(invalid="ignore"):
+            bad = ~np.all(np.isfinite(xn), axis=1) | np.any(w > diverge_rate, axis=1)
+            over = th - fall_limit
+            fell = ~bad & np.any(over >= 0, axis=1)
+        if fell.any():  # locate the crossing inside the step, as the compiled kernel
+            under = fall_limit - np.abs(xa_[fell, :2] @ coords.T.T)
+            ov = over[fell]
+            frac = np.where(ov >= 0, under / (under + ov), np.inf).min(axis=1)
+            xn[fell] = xa_[fell] + frac[:, None] * (xn[fell] - xa_[fell])
+            event[active[fell]] = (k + frac) * dt
         x[active] = xn
-        th1, th2 = xn[:, 0], xn[:, 0] + xn[:, 1]
-        w1, w2 = xn[:, 2], xn[:, 2] + xn[:, 3]
-        bad = ~np.all(np.isfinite(xn), axis=1) | (np.abs(w1) > diverge_rate) | (np.abs(w2) > diverge_rate)
-        fell = ~bad & ((np.abs(th1) > fall_limit) | (np.abs(th2) > fall_limit))
         stop = bad | fell
         if stop.any():
             idx = active[stop]
             code[active[bad]] = DIVERGED
+            event[active[bad]] = k * dt
             code[active[fell]] = FELL
             steps[idx] = k + 1
             active = active[~stop]

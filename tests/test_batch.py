@@ -96,7 +96,8 @@ def test_non_planar_chain_falls_back_to_aba_in_parallel():
 
 
 def reference_rk4(model, x0, K, t_final, dt, limit=math.inf, hold=0, fall_limit=math.pi / 2):
-    """One run, one RK4 step at a time on pin.aba (model.state_derivative_absolute)."""
+    """One run, one RK4 step at a time on pin.aba (model.state_derivative_absolute);
+    a fall is located inside its step by linear interpolation of the angles."""
     def u_of(x):
         return np.clip(-K @ x, -limit, limit)
 
@@ -112,11 +113,15 @@ def reference_rk4(model, x0, K, t_final, dt, limit=math.inf, hold=0, fall_limit=
         k2 = f(x + 0.5 * dt * k1)
         k3 = f(x + 0.5 * dt * k2)
         k4 = f(x + dt * k3)
-        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        if np.any(np.abs(x[:2]) > fall_limit):
-            return x, "fell", k + 1
+        x_new = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        over = np.abs(x_new[:2]) - fall_limit
+        if np.any(over >= 0):
+            under = fall_limit - np.abs(x[:2])
+            s = min(under[i] / (under[i] + over[i]) for i in (0, 1) if over[i] >= 0)
+            return x + s * (x_new - x), "fell", k + 1, (k + s) * dt
+        x = x_new
     ok = np.all(np.abs(x[:2]) < 0.01) and np.all(np.abs(x[2:]) < 0.05)
-    return x, "stabilized" if ok else "not settled", n
+    return x, "stabilized" if ok else "not settled", n, math.nan
 
 
 X0 = np.array([[0.05, 0.0, 0, 0], [0.0, 0.1, 0, 0], [0.1, 0.1, 0, 0], [-0.3, 0.2, 0, 0],
@@ -138,11 +143,12 @@ def test_closed_loop_equals_one_run_at_a_time_rk4_on_aba(case):
     res = batch.simulate_batch(model, X0, ctrl, t_final=case["t_final"], torque_limit=case["limit"], **kw)
     assert res.engine == "planar-chain"
     for i, x0 in enumerate(X0):
-        x_ref, outcome, steps = reference_rk4(model, x0, ctrl.K, case["t_final"], 1e-3,
-                                              limit=case["limit"] or math.inf, hold=case["hold"])
+        x_ref, outcome, steps, t_event = reference_rk4(model, x0, ctrl.K, case["t_final"], 1e-3,
+                                                       limit=case["limit"] or math.inf, hold=case["hold"])
         assert res.labels[i] == outcome
         assert res.steps[i] == steps
         np.testing.assert_allclose(res.x_final[i], x_ref, rtol=0, atol=1e-8)
+        np.testing.assert_allclose(res.event_time[i], t_event, rtol=0, atol=1e-12)
     # runs that recover and runs that do not are both compared
     assert "stabilized" in set(res.labels) and len(set(res.labels)) >= 2
 
@@ -167,22 +173,28 @@ def test_runs_that_fall_stop_at_the_fall():
     res = batch.simulate_batch(model, [[0.5, 0.5, 0, 0], [0.01, 0.0, 0, 0]], ctrl, t_final=5.0)
     assert list(res.labels) == ["fell", "stabilized"]
     assert res.steps[0] < 5000 and res.steps[1] == 5000
-    assert np.max(np.abs(res.x_final[0, :2])) > math.pi / 2
-    assert res.event_time[0] == pytest.approx(res.steps[0] * 1e-3) and np.isnan(res.event_time[1])
-    # the step before the fall was still inside the limit: rerun it one step shorter
-    t_prev = (res.steps[0] - 1) * 1e-3
-    prev = batch.simulate_batch(model, [[0.5, 0.5, 0, 0]], ctrl, t_final=round(t_prev, 6))
+    # the run ends on the fall limit, inside its last step
+    assert np.max(np.abs(res.x_final[0, :2])) == pytest.approx(math.pi / 2, abs=1e-12)
+    assert (res.steps[0] - 1) * 1e-3 < res.event_time[0] <= res.steps[0] * 1e-3
+    assert np.isnan(res.event_time[1])
+    # one step shorter, the same run is still inside the limit
+    prev = batch.simulate_batch(model, [[0.5, 0.5, 0, 0]], ctrl, t_final=round((res.steps[0] - 1) * 1e-3, 6))
     assert prev.labels[0] == "not settled"
-    assert np.max(np.abs(prev.x_final[0, :2])) <= math.pi / 2
+    assert np.max(np.abs(prev.x_final[0, :2])) < math.pi / 2
 
 
 def test_linear_feedback_detection_and_bad_input():
     model = bp.load("thesis-case2")
     ctrl = make_controller("lqr", model)
     assert batch.linear_feedback(ctrl).K.shape == (1, 4)
-    assert batch.linear_feedback(make_controller("none", model)) is None
+    np.testing.assert_array_equal(batch.linear_feedback(make_controller("none", model)).K, np.zeros((1, 4)))
+
+    def nonlinear(t, x):
+        return np.array([-1000.0 * np.sin(x[0])])
+
+    assert batch.linear_feedback(nonlinear) is None
     with pytest.raises(ParameterError, match="linear state feedback"):
-        batch.simulate_batch(model, X0, make_controller("none", model))
+        batch.simulate_batch(model, X0, nonlinear)
     with pytest.raises(ShapeError, match=r"expected shape \(N, 4\)"):
         batch.simulate_batch(model, np.zeros((3, 2)), ctrl)
     with pytest.raises(ParameterError, match="torque_limit"):
