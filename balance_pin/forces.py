@@ -170,7 +170,9 @@ def floor_forces(model, q, v, a, fext=None):
             pin.rnea(pm, data, q[i], v[i], a[i], fext[i])
         else:
             pin.rnea(pm, data, q[i], v[i], a[i])
-        R = data.oMi[1].rotation  # f[1] is about the ankle joint's origin O, in its local axes
+        # f[1] is about the ankle joint's origin O, in its local axes; rnea updates liMi
+        # (not oMi), and the ankle's parent is the floor (universe), so liMi[1] = oMi[1].
+        R = data.liMi[1].rotation
         f = data.f[1]
         F = R @ f.linear
         M = R @ f.angular
@@ -243,7 +245,7 @@ def feasibility(floor, mu=DEFAULT_MU, stance_width=None, model=None, t=None):
     stance_width = check_range("stance_width", stance_width, 0.0, 5.0, unit="m")
     fx, fz = floor.force[:, 0], floor.force[:, 1]
     unilateral = fz > 0
-    friction = np.abs(fx) <= mu * np.where(unilateral, fz, 0.0)
+    friction = np.abs(fx) <= mu * fz  # false without contact (fz <= 0 cannot hold any tangential force)
     cop_inside = unilateral & (np.abs(np.nan_to_num(floor.cop, nan=np.inf)) <= stance_width / 2)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(unilateral, np.abs(fx) / fz, np.inf)

@@ -161,7 +161,9 @@ def floor_axes(model):
     """
     pm = model.pin_model
     data = pm.createData()
-    J = pin.computeJointJacobian(pm, data, pin.neutral(pm), 1)  # LOCAL = world at q = 0 for the root joint
+    q0 = pin.neutral(pm)
+    pin.forwardKinematics(pm, data, q0)
+    J = pin.computeJointJacobian(pm, data, q0, 1)  # local axes of the ankle joint
     R = data.oMi[1].rotation
     axis = R @ J[3:, 0]
     axis /= np.linalg.norm(axis)
@@ -226,7 +228,8 @@ class Disturbances:
         pm, d = self.model.pin_model, self._data
         jid = LINKS[push.link]
         q = np.asarray(q, float)
-        J_local = pin.computeJointJacobian(pm, d, q, jid)  # also runs forwardKinematics
+        pin.forwardKinematics(pm, d, q)  # computeJointJacobian does not update data.oMi
+        J_local = pin.computeJointJacobian(pm, d, q, jid)
         point = pin.SE3(np.eye(3), np.array([0.0, 0.0, push.height]))
         J_point = point.toActionMatrixInverse() @ J_local  # 6D Jacobian of the point frame, local axes
         return d.oMi[jid].rotation @ J_point[:3]
