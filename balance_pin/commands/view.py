@@ -1,0 +1,49 @@
+"""``balance-pin view``: the model standing in the meshcat browser viewer, or as an HTML page."""
+
+from __future__ import annotations
+
+import sys
+
+from .common import add_model_options, model_from_args
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "view",
+        help="show the model standing in the browser viewer (meshcat)",
+        description=("Show the model standing upright in meshcat's browser viewer: the URDF's "
+                     "visuals, the floor, the feet and base of support, the centre of mass and "
+                     "the floor reaction at the centre of pressure; frontal-plane camera. "
+                     "Starts a meshcat server on a free local port and prints its URL "
+                     "(Ctrl-C stops it), or with --html writes a self-contained page."),
+    )
+    add_model_options(p)
+    p.add_argument("--html", metavar="FILE", default=None,
+                   help="write a self-contained HTML page (opens offline, no server) and exit")
+    p.add_argument("--force", action="store_true", help="overwrite an existing --html file")
+    p.add_argument("--no-browser", action="store_true", help="do not open a web browser")
+    p.add_argument("--seconds", type=float, default=None, metavar="S",
+                   help="keep the live viewer up for S seconds (default: until Ctrl-C)")
+    return p
+
+
+def run(args):
+    model = model_from_args(args)
+    try:
+        from ..viewer import show
+    except ImportError as exc:  # pragma: no cover - only without meshcat
+        print(f"balance-pin: error: {exc}", file=sys.stderr)
+        return 1
+    try:
+        path = show(model, open_browser=not args.no_browser, html=args.html, force=args.force,
+                    seconds=args.seconds)
+    except ImportError as exc:
+        print(f"balance-pin: error: {exc}", file=sys.stderr)
+        return 1
+    if path is not None:
+        print(f"wrote {path}")
+        if not args.no_browser:
+            import webbrowser
+
+            webbrowser.open(path.resolve().as_uri(), new=2)
+    return 0

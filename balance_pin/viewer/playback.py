@@ -1,0 +1,243 @@
+"""Playing a simulation result: meshcat animations, the live viewer and the HTML export.
+
+A result is anything with the arrays of ``balance_pin.simulate.SimulationResult``:
+``t`` (N,) s, ``q`` (N, 2) RELATIVE joint angles (θ1, θ2 - θ1) rad, ``com`` (N, 2) m,
+``grf`` (N, 2) N (floor reaction on the body, x and z), ``cop`` (N,) m (NaN where the
+vertical reaction is not upward: the CoP marker is hidden there).
+"""
+
+from __future__ import annotations
+
+import html as _html
+import time
+
+import numpy as np
+
+from ..errors import ParameterError, ShapeError, check_range
+from ..io import atomic_write
+from .visualizer import Viewer
+
+__all__ = ["Samples", "samples_of", "build_animation", "load_animation", "play", "to_html", "show"]
+
+RATE_RANGE = (0.01, 100.0)
+FPS_RANGE = (1.0, 1000.0)
+
+
+class Samples:
+    """The arrays the viewer draws, checked: ``t`` (N,), ``q`` (N, 2), ``com`` (N, 2),
+    ``grf`` (N, 2), ``cop`` (N,)."""
+
+    def __init__(self, t, q, com, grf, cop):
+        self.t = np.asarray(t, float).reshape(-1)
+        n = len(self.t)
+        if n == 0:
+            raise ShapeError("result has no samples (t is empty)")
+        if n > 1 and not np.all(np.diff(self.t) > 0):
+            raise ParameterError("result.t must be strictly increasing")
+        self.q = np.asarray(q, float)
+        self.com = np.asarray(com, float)
+        self.grf = np.asarray(grf, float)
+        self.cop = np.asarray(cop, float).reshape(-1)
+        for name, arr, shape in (("q", self.q, (n, 2)), ("com", self.com, (n, 2)),
+                                 ("grf", self.grf, (n, 2)), ("cop", self.cop, (n,))):
+            if arr.shape != shape:
+                raise ShapeError(f"result.{name}: expected shape {shape}, found {arr.shape}")
+            # the centre of pressure is NaN where undefined (no upward floor reaction)
+            ok = ~np.isinf(arr) if name == "cop" else np.isfinite(arr)
+            if not np.all(ok):
+                raise ParameterError(f"result.{name} has non-finite values")
+
+    def __len__(self):
+        return len(self.t)
+
+    @property
+    def sample_rate(self):
+        """Samples per second (1 / median step); 1 for a single sample."""
+        return 1.0 / float(np.median(np.diff(self.t))) if len(self.t) > 1 else 1.0
+
+    def resampled(self, fps):
+        """Linear interpolation at ``fps`` frames per second from the first sample."""
+        t0, t1 = self.t[0], self.t[-1]
+        k = np.arange(int(np.floor((t1 - t0) * fps + 1e-9)) + 1)
+        t = t0 + k / fps
+
+        def interp(a):
+            return np.stack([np.interp(t, self.t, a[:, j]) for j in range(a.shape[1])], axis=1)
+
+        return Samples(t, interp(self.q), interp(self.com), interp(self.grf), np.interp(t, self.t, self.cop))
+
+
+def samples_of(result, fps=None):
+    """:class:`Samples` of ``result``, resampled at ``fps`` frames/s if given."""
+    s = Samples(result.t, result.q, result.com, result.grf, result.cop)
+    if fps is not None:
+        s = s.resampled(check_range("fps", fps, *FPS_RANGE, unit="frames/s"))
+    return s
+
+
+def build_animation(viewer, samples, rate=1.0):
+    """A ``meshcat.animation.Animation`` of ``samples`` with one keyframe per sample.
+
+    Keyframe times are the sample times (from the first), divided by ``rate``: the
+    browser plays the run at ``rate`` times real time.
+    """
+    rate = check_range("rate", rate, *RATE_RANGE)
+    fps = samples.sample_rate
+    anim = viewer._mc.animation.Animation(default_framerate=fps)
+    for i in range(len(samples)):
+        key = (samples.t[i] - samples.t[0]) * fps / rate
+        with anim.at_frame(viewer.vis, key) as frame:
+            viewer.place(frame, samples.q[i], samples.com[i], samples.grf[i], samples.cop[i], animated=True)
+    return anim
+
+
+def load_animation(viewer, result, *, fps=None, rate=1.0, play=True, loop=True, com_trace=False):
+    """Put ``result``'s animation into ``viewer`` (shown at its first sample); returns the
+    number of frames."""
+    s = samples_of(result, fps)
+    anim = build_animation(viewer, s, rate)
+    viewer.place(viewer.vis, s.q[0], s.com[0], s.grf[0], s.cop[0])
+    if com_trace:
+        viewer.show_trace(s.com)
+    viewer.vis.set_animation(anim, play=play, repetitions=10**6 if loop else 1)
+    return len(s)
+
+
+def _titled(page, model, outcome=None):
+    """``page`` with a <title> naming the model (and the run's outcome)."""
+    title = f"balance-pin: {getattr(model, 'name', 'model')}" + (f" · {outcome}" if outcome else "")
+    return page.replace("<title>MeshCat</title>", f"<title>{_html.escape(title)}</title>", 1)
+
+
+def to_html(result, model, path, fps=None, *, rate=1.0, com_trace=False, force_scale=None,
+            loop=True, force=False):
+    """Write a self-contained HTML page that plays ``result`` offline (no server needed).
+
+    Parameters
+    ----------
+    result : SimulationResult
+        Needs ``t`` (N,) s, ``q`` (N, 2) relative angles rad, ``com`` (N, 2) m,
+        ``grf`` (N, 2) N, ``cop`` (N,) m.
+    model : BalanceModel
+        The model that was simulated (its URDF visuals are drawn).
+    path : str or Path
+        Output file; written atomically, an existing file replaced only with ``force``.
+    fps : float, optional
+        Frames per second of the animation in [1, 1000]; default one frame per sample.
+    rate : float
+        Playback speed, times real time, in [0.01, 100].
+    com_trace : bool
+        Draw the path of the centre of mass.
+    force_scale : float, optional
+        Floor reaction arrow length per newton, m/N.
+    loop : bool
+        Replay the animation in a loop.
+    force : bool
+        Overwrite an existing file.
+
+    Returns
+    -------
+    pathlib.Path
+
+    Notes
+    -----
+    The page is meshcat's ``static_html``: the viewer's JavaScript and every scene and
+    animation command inlined, about 0.9 MB plus roughly 0.4 kB per frame.
+    """
+    from pathlib import Path
+
+    path = Path(path)
+    if path.exists() and not force:
+        raise FileExistsError(f"{path} exists; pass --force to overwrite")
+    with Viewer(model, force_scale=force_scale, quiet=True) as viewer:
+        load_animation(viewer, result, fps=fps, rate=rate, play=True, loop=loop, com_trace=com_trace)
+        page = viewer.static_html()
+    page = _titled(page, model, getattr(result, "outcome", None))
+    return atomic_write(path, lambda f: f.write(page), force=force)
+
+
+def play(result, model, rate=1.0, *, open_browser=True, com_trace=False, force_scale=None,
+         viewer=None, block=True, hold=3.0):
+    """Play ``result`` in the browser viewer at ``rate`` times real time.
+
+    The run is sent to the browser as a meshcat animation, so the browser plays it with
+    exact timing (and keeps play/pause/seek controls under "Animations"). Unless a
+    ``viewer`` is given, a server is started for the call and stopped when it returns.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        See :func:`to_html` for the arrays used (``q`` in relative angles, rad).
+    model : BalanceModel
+    rate : float
+        Times real time, in [0.01, 100].
+    open_browser : bool
+        Open the viewer's URL in the default browser.
+    com_trace : bool
+        Draw the centre-of-mass path.
+    force_scale : float, optional
+        Arrow length per newton, m/N.
+    viewer : Viewer, optional
+        Play in this viewer (left running) instead of a new one.
+    block : bool
+        Wait for the playback (duration / rate + ``hold`` s, Ctrl-C stops) before returning.
+    hold : float
+        Extra seconds to wait, s (time for the browser to connect).
+
+    Returns
+    -------
+    int
+        The number of frames played.
+    """
+    rate = check_range("rate", rate, *RATE_RANGE)
+    own = viewer is None
+    if own:
+        viewer = Viewer(model, force_scale=force_scale, open_browser=open_browser)
+    elif open_browser:
+        viewer.vis.open()
+    try:
+        n = load_animation(viewer, result, rate=rate, play=True, loop=False, com_trace=com_trace)
+        if block:
+            s = samples_of(result)
+            duration = (s.t[-1] - s.t[0]) / rate + check_range("hold", hold, 0.0, 3600.0, unit="s")
+            print(f"playing {duration - hold:.1f} s at {rate:g}x real time (Ctrl-C to stop)", flush=True)
+            try:
+                time.sleep(duration)
+            except KeyboardInterrupt:
+                pass
+        return n
+    finally:
+        if own:
+            viewer.close()
+
+
+def show(model, q=(0.0, 0.0), *, open_browser=True, html=None, force=False, seconds=None,
+         force_scale=None):
+    """Show ``model`` at rest at relative angles ``q`` (rad; default standing upright).
+
+    With ``html``, writes a self-contained page and returns its path. Otherwise starts a
+    viewer, prints its URL and keeps it up for ``seconds`` (default: until Ctrl-C).
+    """
+    q = np.asarray(q, float)
+    if html is not None:
+        from pathlib import Path
+
+        path = Path(html)
+        if path.exists() and not force:
+            raise FileExistsError(f"{path} exists; pass --force to overwrite")
+        with Viewer(model, force_scale=force_scale, quiet=True) as v:
+            v.display(q)
+            page = _titled(v.static_html(), model)
+        return atomic_write(path, lambda f: f.write(page), force=force)
+    with Viewer(model, force_scale=force_scale, open_browser=open_browser) as v:
+        v.display(q)
+        try:
+            if seconds is None:
+                print("Ctrl-C to stop the viewer", flush=True)
+                while True:
+                    time.sleep(3600)
+            else:
+                time.sleep(check_range("seconds", seconds, 0.0, 1e6, unit="s"))
+        except KeyboardInterrupt:
+            pass
+    return None

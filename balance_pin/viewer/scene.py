@@ -1,0 +1,201 @@
+"""Where the viewer puts things: floor, feet, base of support and the overlays' poses.
+
+Pure geometry (numpy, no meshcat), in the model's world frame: x lateral (the body
+leans toward +x for positive angles), y sagittal (normal to the frontal plane), z up,
+origin at the ankle joint O on the floor, midway between the feet. Lengths in m,
+forces in N. Overlays are drawn in a frontal plane just in front of the body
+(y = ``overlay_y`` < 0) so the frontal camera, which looks along +y, sees them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ParameterError, ShapeError
+
+__all__ = ["SceneLayout", "FOOT_LENGTH_FRACTION", "FOOT_BREADTH_FRACTION",
+           "visual_geometry", "overlay_poses", "grf_rotation"]
+
+#: Foot length and breadth as fractions of body height (Drillis & Contini, in
+#: Winter, Biomechanics and Motor Control of Human Movement, Fig. 4.1).
+FOOT_LENGTH_FRACTION = 0.152
+FOOT_BREADTH_FRACTION = 0.055
+
+
+def visual_geometry(model):
+    """The URDF's visual ``pin.GeometryModel`` of ``model`` (``model.urdf`` is the XML)."""
+    if not getattr(model, "urdf", None):
+        raise ParameterError(f"model {getattr(model, 'name', model)!r} has no URDF string to draw")
+    return pin.buildGeomFromUrdfString(model.pin_model, model.urdf, pin.GeometryType.VISUAL)
+
+
+def _upright_extent(model, geom_model):
+    """(top z, half depth along y, half width along x) of the visuals at q = 0, m."""
+    data = model.pin_model.createData()
+    gdata = geom_model.createData()
+    q0 = pin.neutral(model.pin_model)
+    pin.forwardKinematics(model.pin_model, data, q0)
+    pin.updateGeometryPlacements(model.pin_model, data, geom_model, gdata)
+    top, half_y, half_x = 0.0, 0.0, 0.0
+    for obj, M in zip(geom_model.geometryObjects, gdata.oMg):
+        g = obj.geometry
+        g.computeLocalAABB()
+        corners = np.array([[a, b, c] for a in (g.aabb_local.min_[0], g.aabb_local.max_[0])
+                            for b in (g.aabb_local.min_[1], g.aabb_local.max_[1])
+                            for c in (g.aabb_local.min_[2], g.aabb_local.max_[2])])
+        world = corners @ M.rotation.T + M.translation
+        top = max(top, world[:, 2].max())
+        half_y = max(half_y, np.abs(world[:, 1]).max())
+        half_x = max(half_x, np.abs(world[:, 0]).max())
+    return float(top), float(half_y), float(half_x)
+
+
+@dataclass(frozen=True)
+class SceneLayout:
+    """Sizes of the scene around a model (m; ``force_scale`` in m/N).
+
+    Attributes
+    ----------
+    body_height : float
+        Top of the visuals standing upright.
+    stance_width : float
+        Distance between the centres of the feet.
+    foot_length, foot_breadth, foot_height : float
+        Foot box along y, x and z.
+    overlay_y : float
+        y of the frontal plane the overlays are drawn in (in front of the body).
+    force_scale : float
+        Arrow length per newton of floor reaction.
+    weight : float
+        m g, N (the floor reaction when standing still).
+    """
+
+    body_height: float
+    stance_width: float
+    foot_length: float
+    foot_breadth: float
+    foot_height: float
+    overlay_y: float
+    force_scale: float
+    weight: float
+
+    @classmethod
+    def from_model(cls, model, geom_model=None, force_scale=None):
+        """Layout from the model's visuals and, when it has one, its body description.
+
+        ``force_scale`` defaults to an arrow 0.4 body heights long for the body weight.
+        """
+        geom_model = geom_model if geom_model is not None else visual_geometry(model)
+        top, half_y, half_x = _upright_extent(model, geom_model)
+        height = top if top > 0 else 1.0
+        desc = getattr(model, "description", None)
+        stance = desc.visual["stance_width"] if desc is not None else 0.5 * half_x * 2
+        weight = model.total_mass * model.g
+        if force_scale is None:
+            force_scale = 0.4 * height / weight
+        elif not (np.isfinite(force_scale) and force_scale > 0):
+            raise ParameterError(f"force_scale must be a finite number > 0 m/N, got {force_scale!r}")
+        foot_breadth = FOOT_BREADTH_FRACTION * height
+        return cls(body_height=height, stance_width=float(stance),
+                   foot_length=FOOT_LENGTH_FRACTION * height, foot_breadth=foot_breadth,
+                   foot_height=0.02 * height,
+                   overlay_y=-(max(half_y, foot_breadth) + 0.03 * height),
+                   force_scale=float(force_scale), weight=float(weight))
+
+    @property
+    def base_of_support(self):
+        """(x_min, x_max) of the base of support: outer edge to outer edge of the feet, m."""
+        half = 0.5 * self.stance_width + 0.5 * self.foot_breadth
+        return (-half, half)
+
+    @property
+    def foot_centres(self):
+        """x of the left and right foot centres, m."""
+        return (-0.5 * self.stance_width, 0.5 * self.stance_width)
+
+    @property
+    def com_radius(self):
+        return 0.03 * self.body_height
+
+    @property
+    def cop_radius(self):
+        return 0.02 * self.body_height
+
+    @property
+    def arrow_radius(self):
+        return 0.008 * self.body_height
+
+    @property
+    def arrow_head_length(self):
+        return 0.05 * self.body_height
+
+
+def grf_rotation(grf):
+    """Rotation (3, 3) taking the local +y axis to the floor reaction's direction.
+
+    Parameters
+    ----------
+    grf : array_like, shape (2,)
+        (horizontal x, vertical z) components, N. A force under 1e-9 N points up.
+    """
+    fx, fz = float(grf[0]), float(grf[1])
+    n = np.hypot(fx, fz)
+    dx, dz = (0.0, 1.0) if n < 1e-9 else (fx / n, fz / n)
+    # columns: local x -> (dz, 0, -dx), local y -> (dx, 0, dz), local z -> (0, -1, 0)
+    return np.array([[dz, dx, 0.0], [0.0, 0.0, -1.0], [-dx, dz, 0.0]])
+
+
+def _pose(R=None, p=(0.0, 0.0, 0.0)):
+    T = np.eye(4)
+    if R is not None:
+        T[:3, :3] = R
+    T[:3, 3] = p
+    return T
+
+
+def overlay_poses(layout, com, grf, cop):
+    """Homogeneous transforms (4, 4) and the arrow length of the overlays for one instant.
+
+    Parameters
+    ----------
+    layout : SceneLayout
+    com : array_like, shape (2,)
+        Whole-body centre of mass (x, z), m.
+    grf : array_like, shape (2,)
+        Floor reaction on the body at O (x, z), N.
+    cop : float
+        Centre of pressure on the floor, x in m; NaN where it is undefined (no
+        upward vertical reaction): the marker is then hidden and the arrow drawn at O.
+
+    Returns
+    -------
+    dict
+        'com', 'cop', 'grf' (the arrow's frame at the CoP, local +y along the force),
+        'grf_shaft' and 'grf_head' (in the arrow's frame) → (4, 4) arrays,
+        'grf_length' → shaft length in m (the shaft is a unit-length cylinder scaled by
+        (1, grf_length, 1)) and 'cop_visible' → bool.
+    """
+    com = np.asarray(com, float).reshape(-1)
+    grf = np.asarray(grf, float).reshape(-1)
+    if com.shape != (2,) or grf.shape != (2,):
+        raise ShapeError(f"com and grf: expected shape (2,), found {com.shape} and {grf.shape}")
+    y = layout.overlay_y
+    cop = float(cop)
+    cop_visible = bool(np.isfinite(cop))
+    if not cop_visible:
+        cop = 0.0
+    length = max(float(np.hypot(*grf)) * layout.force_scale, 1e-6)
+    shaft = _pose(p=(0.0, 0.5 * length, 0.0))
+    shaft[:3, :3] = np.diag([1.0, length, 1.0])
+    return {
+        "com": _pose(p=(com[0], y, com[1])),
+        "cop": _pose(p=(cop, y, 0.0)),
+        "grf": _pose(grf_rotation(grf), (cop, y, 0.0)),
+        "grf_shaft": shaft,
+        "grf_head": _pose(p=(0.0, length + 0.5 * layout.arrow_head_length, 0.0)),
+        "grf_length": length,
+        "cop_visible": cop_visible,
+    }

@@ -1,0 +1,354 @@
+"""Viewer: scene geometry, the exported page's animation, the server lifecycle, the CLI.
+
+References: closed forms of the scene geometry (foot sizes from Drillis & Contini's
+fractions, the arrow tip = CoP + scale · F), Pinocchio's own geometry placements for
+every keyframe of the body, and the meshcat page decoded as meshcat's JavaScript does.
+"""
+
+import re
+import socket
+import subprocess
+import sys
+import textwrap
+import types
+
+import numpy as np
+import pinocchio as pin
+import psutil
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import balance_pin as bp
+from balance_pin.cli import main
+from balance_pin.errors import ParameterError, ShapeError, UnknownNameError
+from balance_pin.viewer import SceneLayout, Viewer, overlay_poses, play, to_html
+from balance_pin.viewer.scene import FOOT_BREADTH_FRACTION, FOOT_LENGTH_FRACTION, grf_rotation
+from meshcat_page import page_animation, page_commands, tagged_meshcat_servers
+
+N_ANIMATED_NODES = 12  # 7 body visuals + com + cop + grf arrow (frame, shaft, head)
+
+
+@pytest.fixture(scope="module")
+def model():
+    return bp.load("thesis-case2")
+
+
+def fake_result(model, t_final=1.0, dt=0.01):
+    """A result-like object with known arrays: a decaying sway, forces not equal to the weight."""
+    t = np.arange(0.0, t_final + dt / 2, dt)
+    th1 = 0.1 * np.exp(-t) * np.cos(3 * t)
+    th2 = -0.05 * np.exp(-t)
+    q = np.stack([th1, th2 - th1], axis=1)
+    com = np.array([model.center_of_mass(qi) for qi in q])
+    grf = np.stack([40 * np.sin(2 * t), model.total_mass * model.g + 25 * np.cos(t)], axis=1)
+    cop = 0.05 * np.sin(2 * t)
+    return types.SimpleNamespace(t=t, q=q, com=com, grf=grf, cop=cop, outcome="stabilized")
+
+
+def geometry_placements(model, q):
+    g = pin.buildGeomFromUrdfString(model.pin_model, model.urdf, pin.GeometryType.VISUAL)
+    d, gd = model.pin_model.createData(), g.createData()
+    pin.forwardKinematics(model.pin_model, d, np.asarray(q, float))
+    pin.updateGeometryPlacements(model.pin_model, d, g, gd)
+    return {o.name: M.copy() for o, M in zip(g.geometryObjects, gd.oMg)}
+
+
+# -- scene geometry (no server) ----------------------------------------------------------
+
+def test_layout_from_description(model):
+    """Top of the head = l1 + torso + head lengths; feet by Drillis & Contini's fractions."""
+    L = SceneLayout.from_model(model)
+    v = model.description.visual
+    height = model.description.l1 + v["torso_length"] + v["head_length"]
+    assert L.body_height == pytest.approx(height, abs=1e-12)
+    assert L.stance_width == v["stance_width"]
+    assert L.foot_length == pytest.approx(FOOT_LENGTH_FRACTION * height, abs=1e-12)
+    assert L.foot_breadth == pytest.approx(FOOT_BREADTH_FRACTION * height, abs=1e-12)
+    x0, x1 = L.base_of_support
+    assert x1 == -x0 == pytest.approx(v["stance_width"] / 2 + L.foot_breadth / 2, abs=1e-12)
+    # overlays are drawn in front of the body's front faces (depth/2) and of the feet
+    assert L.overlay_y < -v["depth"] / 2
+    assert L.weight == pytest.approx(70.0 * 9.81, rel=1e-3)
+    # default arrow: 0.4 body heights for the weight
+    assert L.weight * L.force_scale == pytest.approx(0.4 * height, abs=1e-12)
+
+
+def test_layout_of_a_model_without_description():
+    """example-robot-data's double pendulum: layout from its visuals alone (0.3 m tall)."""
+    m = bp.load("double-pendulum")
+    L = SceneLayout.from_model(m)
+    assert L.body_height == pytest.approx(0.3, abs=1e-9)  # link2 box top: 0.2 + 0.1
+    assert L.stance_width > 0 and L.overlay_y < 0
+
+
+def test_layout_rejects_bad_force_scale(model):
+    with pytest.raises(ParameterError, match="force_scale"):
+        SceneLayout.from_model(model, force_scale=-1.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(fx=st.floats(-2000, 2000), fz=st.floats(-2000, 2000), cop=st.floats(-1, 1))
+def test_grf_arrow_points_along_the_force(model, fx, fz, cop):
+    """Tip of the shaft = (CoP + s Fx, y, s Fz); the frame is a proper rotation."""
+    L = SceneLayout.from_model(model)
+    R = grf_rotation((fx, fz))
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+    assert np.linalg.det(R) == pytest.approx(1.0, abs=1e-12)
+    poses = overlay_poses(L, (0.1, 0.9), (fx, fz), cop)
+    tip = poses["grf"] @ poses["grf_shaft"] @ np.array([0.0, 0.5, 0.0, 1.0])  # unit cylinder's top
+    if np.hypot(fx, fz) * L.force_scale > 1e-6:
+        np.testing.assert_allclose(tip[:3], [cop + L.force_scale * fx, L.overlay_y, L.force_scale * fz],
+                                   atol=1e-9)
+    base = poses["grf"] @ poses["grf_shaft"] @ np.array([0.0, -0.5, 0.0, 1.0])
+    np.testing.assert_allclose(base[:3], [cop, L.overlay_y, 0.0], atol=1e-9)
+    np.testing.assert_allclose(poses["com"][:3, 3], [0.1, L.overlay_y, 0.9])
+    np.testing.assert_allclose(poses["cop"][:3, 3], [cop, L.overlay_y, 0.0])
+
+
+def test_weight_arrow_is_vertical(model):
+    """Standing still: the arrow's local +y (meshcat's cylinder axis) is turned onto +z,
+    a quarter turn about x."""
+    L = SceneLayout.from_model(model)
+    quarter_turn_x = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])
+    np.testing.assert_array_equal(grf_rotation((0.0, L.weight)) + 0.0, quarter_turn_x)
+    np.testing.assert_array_equal(grf_rotation((0.0, 0.0)) + 0.0, quarter_turn_x)  # no force: up
+
+
+def test_overlay_shapes_checked(model):
+    with pytest.raises(ShapeError, match=r"\(2,\)"):
+        overlay_poses(SceneLayout.from_model(model), (0.1, 0.2, 0.3), (0.0, 1.0), 0.0)
+
+
+# -- the exported page -----------------------------------------------------------------------
+
+def test_html_animation_matches_pinocchio(model, tmp_path):
+    """One keyframe per sample, at t·fps; every body node where Pinocchio places it; the arrow
+    and the COM where the result says."""
+    r = fake_result(model, t_final=0.5)
+    r.cop[20] = np.nan  # undefined centre of pressure (no upward floor reaction)
+    path = to_html(r, model, tmp_path / "run.html")
+    page = path.read_text()
+    anim, options = page_animation(page)
+    assert options["play"] is True
+    assert len(anim) == N_ANIMATED_NODES
+    n = len(r.t)
+    for node, clip in anim.items():
+        fps = clip.fps
+        assert fps == pytest.approx(100.0, rel=1e-9)
+        for name, (times, values) in clip.tracks.items():
+            assert len(times) == len(values) == n, node
+            np.testing.assert_allclose(times, r.t * fps, atol=1e-9)
+    # body: the node of each visual geometry follows pin.updateGeometryPlacements
+    for i in (0, 17, n - 1):
+        placements = geometry_placements(model, r.q[i])
+        for gname, M in placements.items():
+            times, values = anim[f"/meshcat/body/visuals/{gname}"][".position"]
+            np.testing.assert_allclose(values[i], M.translation, atol=1e-12)
+            qx, qy, qz, qw = anim[f"/meshcat/body/visuals/{gname}"][".quaternion"][1][i]
+            np.testing.assert_allclose(pin.Quaternion(qw, qx, qy, qz).toRotationMatrix(), M.rotation,
+                                       atol=1e-12)
+    # overlays: COM position, arrow length and direction from the result's arrays
+    L = SceneLayout.from_model(model)
+    for i in (0, 33, n - 1):
+        np.testing.assert_allclose(anim["/meshcat/overlays/com"][".position"][1][i],
+                                   [r.com[i, 0], L.overlay_y, r.com[i, 1]], atol=1e-12)
+        length = np.hypot(*r.grf[i]) * L.force_scale
+        np.testing.assert_allclose(anim["/meshcat/overlays/grf/shaft"][".scale"][1][i], [1, length, 1],
+                                   atol=1e-12)
+        np.testing.assert_allclose(anim["/meshcat/overlays/grf"][".position"][1][i],
+                                   [r.cop[i], L.overlay_y, 0.0], atol=1e-12)
+    visible = anim["/meshcat/overlays/cop"][".visible"][1]
+    assert visible == [i != 20 for i in range(n)]
+    np.testing.assert_allclose(anim["/meshcat/overlays/grf"][".position"][1][20], [0.0, L.overlay_y, 0.0])
+    assert "<title>balance-pin: thesis-case2 · stabilized</title>" in page
+
+
+def test_html_page_is_self_contained(model, tmp_path):
+    """No script or stylesheet is loaded from anywhere: everything is inlined."""
+    page = to_html(fake_result(model, 0.1), model, tmp_path / "run.html").read_text()
+    assert re.search(r"<script[^>]*\bsrc\s*=", page, re.I) is None
+    assert re.search(r"<link[^>]*\bhref\s*=", page, re.I) is None
+    assert "new MeshCat.Viewer" in page
+    kinds = {c["type"] for c in page_commands(page)}
+    assert {"set_object", "set_transform", "set_property", "set_animation"} <= kinds
+
+
+def test_html_resampled_at_fps_and_rate(model, tmp_path):
+    r = fake_result(model, t_final=1.0)
+    page = to_html(r, model, tmp_path / "a.html", fps=25, rate=0.5).read_text()
+    anim, _ = page_animation(page)
+    times, values = anim["/meshcat/overlays/cop"][".position"]
+    assert len(times) == 26  # 0, 0.04, ..., 1.0 s
+    fps = anim["/meshcat/overlays/cop"].fps
+    assert fps == pytest.approx(25.0)
+    # half speed: 1 s of simulation lasts 2 s in the browser
+    assert times[-1] / fps == pytest.approx(2.0, abs=1e-9)
+    t = np.arange(26) / 25
+    np.testing.assert_allclose([v[0] for v in values], np.interp(t, r.t, r.cop), atol=1e-12)
+
+
+def test_html_size_for_a_5_s_run(model, tmp_path):
+    """A 5 s run sampled at 100 Hz (501 frames) stays under 3 MB."""
+    from balance_pin.control import make_controller
+    from balance_pin.simulate import simulate
+
+    r = simulate(model, make_controller("lqr", model), x0=(0.1, 0.0, 0.0, 0.0), t_final=5.0)
+    assert len(r.t) == 501
+    path = to_html(r, model, tmp_path / "five.html", com_trace=True)
+    size = path.stat().st_size
+    print(f"5 s run, 501 frames: {size / 1e6:.2f} MB")
+    assert size < 3e6
+
+
+def test_html_written_atomically_and_only_with_force(model, tmp_path):
+    path = tmp_path / "run.html"
+    path.write_text("keep me")
+    with pytest.raises(FileExistsError, match="--force"):
+        to_html(fake_result(model, 0.1), model, path)
+    assert path.read_text() == "keep me"
+    to_html(fake_result(model, 0.1), model, path, force=True)
+    assert "MeshCat.Viewer" in path.read_text()
+    assert [p.name for p in tmp_path.iterdir()] == ["run.html"]  # no temp file left
+
+
+@pytest.mark.parametrize("bad, error, match", [
+    (dict(rate=0.0), ParameterError, "rate"),
+    (dict(rate=1e3), ParameterError, "rate"),
+    (dict(fps=0.0), ParameterError, "fps"),
+])
+def test_html_rejects_bad_options(model, tmp_path, bad, error, match):
+    with pytest.raises(error, match=match):
+        to_html(fake_result(model, 0.1), model, tmp_path / "x.html", **bad)
+    assert not (tmp_path / "x.html").exists()
+
+
+def test_result_shapes_checked(model, tmp_path):
+    r = fake_result(model, 0.1)
+    r.q = r.q[:, :1]
+    with pytest.raises(ShapeError, match=r"result.q: expected shape \(11, 2\), found \(11, 1\)"):
+        to_html(r, model, tmp_path / "x.html")
+
+
+def test_unknown_camera(model):
+    with pytest.raises(UnknownNameError, match="camera"):
+        Viewer(model, camera="top", quiet=True)
+
+
+# -- server lifecycle ----------------------------------------------------------------------
+
+def test_viewer_starts_and_stops_its_server(model, capsys):
+    with Viewer(model) as v:
+        pid = v.server_pid
+        proc = psutil.Process(pid)
+        assert "meshcat.servers.zmqserver" in " ".join(proc.cmdline())
+        assert v.url.startswith("http://127.0.0.1:") and v.url.endswith("/static/")
+        assert v.url in capsys.readouterr().out  # the URL is printed
+        v.display([0.1, -0.2])
+    assert not psutil.pid_exists(pid) or psutil.Process(pid).status() == psutil.STATUS_ZOMBIE
+    v.close()  # idempotent
+
+
+def test_meshcat_close_raises_attribute_error_and_is_handled(model):
+    """meshcat 0.3.2's Visualizer.close() raises AttributeError; Viewer.close() handles it."""
+    v = Viewer(model, quiet=True)
+    pid = v.server_pid
+    with pytest.raises(AttributeError):
+        v.vis.close()
+    v.close()
+    assert not psutil.pid_exists(pid)
+
+
+def test_busy_port_picks_another(model):
+    """With a viewer on one port and a plain socket on the next, a new viewer still starts."""
+    with Viewer(model, quiet=True) as a:
+        port_a = int(a.url.rsplit(":", 1)[1].split("/")[0])
+        blocker = socket.socket()
+        try:
+            try:
+                blocker.bind(("", port_a + 1))
+                blocker.listen()
+            except OSError:
+                pass  # already taken by someone else: busy either way
+            with Viewer(model, quiet=True) as b:
+                port_b = int(b.url.rsplit(":", 1)[1].split("/")[0])
+                assert port_b not in (port_a, port_a + 1)
+                b.display([0.05, 0.0])
+                assert "MeshCat.Viewer" in b.static_html()
+        finally:
+            blocker.close()
+
+
+def test_play_loads_the_animation_at_the_rate(model):
+    r = fake_result(model, t_final=0.4)
+    with Viewer(model, quiet=True) as v:
+        n = play(r, model, rate=2.0, viewer=v, open_browser=False, block=False, com_trace=True)
+        assert n == len(r.t)
+        anim, options = page_animation(v.static_html())
+        times, _ = anim["/meshcat/overlays/com"][".position"]
+        assert times[-1] / anim["/meshcat/overlays/com"].fps == pytest.approx(0.2, abs=1e-9)
+        assert options["repetitions"] == 1
+        assert v.server_pid in bp.viewer.running_servers()
+
+
+def test_play_blocks_then_stops_its_server(model, capsys):
+    r = fake_result(model, t_final=0.2)
+    assert play(r, model, rate=4.0, open_browser=False, hold=0.0) == len(r.t)
+    out = capsys.readouterr().out
+    assert "balance-pin viewer: http://127.0.0.1:" in out and "at 4x real time" in out
+    assert bp.viewer.running_servers() == []
+
+
+def test_without_meshcat_the_rest_works():
+    """meshcat blocked: balance-pin imports, loads and linearizes; the viewer names the pip command."""
+    code = textwrap.dedent("""
+        import sys
+        sys.modules["meshcat"] = None  # import meshcat -> ImportError
+        import balance_pin as bp
+        from balance_pin.cli import main
+        import balance_pin.viewer as viewer
+        assert main(["linearize", "--model", "thesis-case2"]) == 0
+        m = bp.load("thesis-case2")
+        try:
+            viewer.Viewer(m)
+        except ImportError as exc:
+            print("IMPORT-ERROR:", exc)
+        assert main(["view", "--model", "thesis-case2", "--no-browser", "--seconds", "0"]) == 1
+    """)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "IMPORT-ERROR:" in out.stdout and "pip install meshcat" in out.stdout
+    assert "pip install meshcat" in out.stderr
+
+
+# -- CLI -----------------------------------------------------------------------------------
+
+def test_cli_view_html(tmp_path, capsys):
+    path = tmp_path / "subject.html"
+    assert main(["view", "--model", "subject", "--height", "1.5", "--mass", "50",
+                 "--html", str(path), "--no-browser"]) == 0
+    assert f"wrote {path}" in capsys.readouterr().out
+    page = path.read_text()
+    kinds = [c["type"] for c in page_commands(page)]
+    assert "set_animation" not in kinds
+    # the head (upper_body_1) stands where Pinocchio puts it for the 1.5 m subject at q = 0
+    m = bp.load("subject", height_m=1.5, mass_kg=50)
+    head = geometry_placements(m, [0.0, 0.0])["upper_body_1"].translation
+    T = [c for c in page_commands(page) if c["type"] == "set_transform"
+         and c["path"] == "/meshcat/body/visuals/upper_body_1"][-1]["matrix"]
+    np.testing.assert_allclose(np.array(T).reshape(4, 4).T[:3, 3], head, atol=1e-12)
+    # an existing file is an input error without --force
+    assert main(["view", "--model", "thesis-case2", "--html", str(path), "--no-browser"]) == 2
+    assert "exists" in capsys.readouterr().err
+    assert main(["view", "--model", "thesis-case2", "--html", str(path), "--no-browser", "--force"]) == 0
+
+
+def test_cli_view_live(capsys):
+    assert main(["view", "--model", "thesis-case1", "--no-browser", "--seconds", "0.2"]) == 0
+    assert "balance-pin viewer: http://127.0.0.1:" in capsys.readouterr().out
+    assert bp.viewer.running_servers() == []
+
+
+def test_no_meshcat_server_left_running():
+    """Runs last in this module: every server the tests above started is gone."""
+    assert tagged_meshcat_servers() == []
