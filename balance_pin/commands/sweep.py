@@ -1,0 +1,129 @@
+"""``balance-pin sweep``: a grid of scenarios, locally or on a Dask cluster, as a table."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+from ..errors import ParameterError
+from ..sweep import SCENARIO_KEYS, sweep
+
+_TEXT_KEYS = {"model", "controller", "actuation", "hip_spring", "inertia", "integrator", "control_mode",
+              "pulse_channel", "push_link"}
+
+
+def _value(key, text):
+    if key in _TEXT_KEYS:
+        return text
+    if key == "linear":
+        if text.lower() not in ("true", "false", "1", "0"):
+            raise ParameterError(f"--vary linear= takes true/false, got {text!r}")
+        return text.lower() in ("true", "1")
+    if text.lower() == "none":
+        return None
+    try:
+        v = float(text)
+    except ValueError:
+        raise ParameterError(f"--vary {key}= takes numbers, got {text!r}") from None
+    if not math.isfinite(v):
+        raise ParameterError(f"--vary {key}= takes finite numbers, got {text!r}")
+    return int(v) if key == "basin_grid" else v
+
+
+def _assignment(text):
+    """'hip_stiffness=0,2,5' → ('hip_stiffness', [0.0, 2.0, 5.0])."""
+    if "=" not in text:
+        raise ParameterError(f"expected OPTION=V1,V2,..., got {text!r}")
+    key, vals = text.split("=", 1)
+    key = key.strip().replace("-", "_")
+    if key not in SCENARIO_KEYS or key == "controller_options":
+        raise ParameterError(f"unknown scenario option {key!r}; valid: "
+                             f"{', '.join(k for k in SCENARIO_KEYS if k != 'controller_options')}")
+    items = [v.strip() for v in vals.split(",") if v.strip()]
+    if not items:
+        raise ParameterError(f"{key}= needs at least one value")
+    return key, [_value(key, v) for v in items]
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "sweep",
+        help="run a grid of scenarios (model option x perturbation x controller) as a table",
+        description=("Cartesian product of the --vary lists over the --set options; each scenario "
+                     "is one simulate run (RK4 at 1 ms by default), or a basin map if basin_grid is "
+                     "set. Angles are ABSOLUTE (θ1, θ2) in rad; SI units. Runs on local processes, or "
+                     "on a Dask distributed scheduler with --scheduler tcp://HOST:PORT. Options: "
+                     + ", ".join(k for k in SCENARIO_KEYS if k != "controller_options") + "."),
+    )
+    p.add_argument("--vary", action="append", default=[], metavar="OPTION=V1,V2,...",
+                   help="an option and its values, e.g. hip_stiffness=0,2,5 or theta1=0.05,0.1 (repeat)")
+    p.add_argument("--set", action="append", default=[], metavar="OPTION=VALUE",
+                   help="an option common to every scenario, e.g. model=subject-prisms (repeat)")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="Dask distributed scheduler address (default: local processes)")
+    p.add_argument("--workers", type=int, default=None, metavar="N", help="local processes (default: CPU count)")
+    p.add_argument("--serial", action="store_true", help="run in this process (no pool)")
+    p.add_argument("--out", default=None, metavar="FILE.csv", help="write the table as CSV")
+    p.add_argument("--force", action="store_true", help="overwrite --out")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--json", action="store_true", help='print {"rows": [...], "wall_time_s", "executor"} as JSON')
+    return p
+
+
+def run(args):
+    if not args.vary:
+        raise ParameterError("give at least one --vary OPTION=V1,V2,...")
+    grid = dict(_assignment(v) for v in args.vary)
+    base = {}
+    for s in args.set:
+        k, vals = _assignment(s)
+        if len(vals) != 1:
+            raise ParameterError(f"--set {k}= takes one value, got {len(vals)}; use --vary for lists")
+        base[k] = vals[0]
+    if args.workers is not None and args.workers < 1:
+        raise ParameterError(f"--workers must be >= 1, got {args.workers}")
+    if args.scheduler and args.serial:
+        raise ParameterError("--scheduler and --serial exclude each other")
+    out = Path(args.out) if args.out else None
+    if out is not None and out.exists() and not args.force:
+        raise FileExistsError(f"{out} exists; pass --force to overwrite")
+    executor = "serial" if args.serial else args.scheduler
+    t0 = time.perf_counter()
+    rows = sweep(grid, base=base, executor=executor, max_workers=args.workers, as_frame=False,
+                 progress=not args.no_progress)
+    wall = time.perf_counter() - t0
+    if out is not None:
+        import csv
+
+        from ..io import atomic_write
+
+        cols = list(dict.fromkeys(k for r in rows for k in r))
+
+        def write(f):
+            w = csv.DictWriter(f, fieldnames=cols, lineterminator="\n")
+            w.writeheader()
+            w.writerows(rows)
+
+        atomic_write(out, write, force=args.force)
+    label = args.scheduler or ("serial" if args.serial else f"local processes ({args.workers or 'CPU count'})")
+    if args.json:
+        clean = [{k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in r.items()}
+                 for r in rows]
+        print(json.dumps({"rows": clean, "wall_time_s": wall, "executor": label,
+                          "file": None if out is None else str(out)}, indent=2))
+        return 0
+    cols = list(dict.fromkeys(k for r in rows for k in r))
+    width = {c: max(len(c), *(len(_fmt(r.get(c))) for r in rows)) for c in cols}
+    print("  ".join(c.ljust(width[c]) for c in cols))
+    for r in rows:
+        print("  ".join(_fmt(r.get(c)).ljust(width[c]) for c in cols))
+    print(f"{len(rows)} scenarios in {wall:.2f} s on {label}" + (f"; wrote {out}" if out else ""))
+    return 0
+
+
+def _fmt(v):
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)

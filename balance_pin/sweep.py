@@ -1,0 +1,302 @@
+"""Parameter sweeps: run a grid of scenarios, locally or on a Dask cluster.
+
+A scenario is a flat dict of options (model, model options, controller,
+perturbation, simulation settings); :func:`sweep` takes the Cartesian product of
+the lists in ``grid`` (over a fixed ``base``), runs each scenario with
+:func:`run_scenario` (or any picklable ``run(scenario) -> dict``), and returns
+one table row per scenario, in grid order, as a pandas DataFrame (a list of
+dicts without pandas).
+
+Executors: local processes (``concurrent.futures.ProcessPoolExecutor`` on the
+'forkserver' start method, because the batch engine's OpenMP threads make
+``fork`` unsafe) by default; any ``concurrent.futures.Executor``; a Dask
+``distributed.Client`` (``client.map``/``gather``), or its scheduler address
+'tcp://HOST:PORT'; or 'serial' to run in this process. The same code runs a
+study on one laptop or a cluster.
+
+Scenario keys understood by :func:`run_scenario` (SI units, ABSOLUTE angles):
+
+- model: name in :data:`balance_pin.MODELS` (default 'thesis-case2'), and the
+  model options actuation, hip_stiffness (N·m/rad), hip_spring, hip_damping
+  (N·m·s/rad), inertia, height_m (m), mass_kg (kg);
+- controller: a registered name (default 'lqr'), controller_options: dict;
+- initial state theta1, theta2 (rad), dtheta1, dtheta2 (rad/s) (default
+  (0.1, 0, 0, 0), as ``simulate``);
+- a torque pulse pulse_amplitude (N·m), pulse_start (s, default 0.5),
+  pulse_duration (s, default 0.1), pulse_channel (default 'input');
+- a push push_force (N), push_start (s, default 0.5), push_duration (s,
+  default 0.1), push_height (m, default 0.3), push_link (default 'upper');
+- simulation settings t_final (s, default 5), integrator (default 'rk4'), dt
+  (s, default 1e-3), torque_limit (N·m), control_mode, control_rate (Hz),
+  fall_limit (rad), linear;
+- basin_grid (points per axis) and basin_range (rad): instead of one run,
+  compute a basin-of-attraction map and report its recovered fraction.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import os
+
+import numpy as np
+
+from .errors import ParameterError
+
+__all__ = ["sweep", "scenarios", "run_scenario", "map_tasks", "local_executor", "SCENARIO_KEYS"]
+
+_MODEL_KEYS = ("actuation", "hip_stiffness", "hip_spring", "hip_damping", "inertia", "height_m", "mass_kg")
+_SIM_KEYS = ("t_final", "integrator", "dt", "torque_limit", "control_mode", "control_rate",
+             "fall_limit", "linear")
+_PULSE = {"pulse_amplitude": None, "pulse_start": 0.5, "pulse_duration": 0.1, "pulse_channel": "input"}
+_PUSH = {"push_force": None, "push_start": 0.5, "push_duration": 0.1, "push_height": 0.3,
+         "push_link": "upper"}
+_STATE = ("theta1", "theta2", "dtheta1", "dtheta2")
+#: Every key :func:`run_scenario` accepts.
+SCENARIO_KEYS = (("model", "controller", "controller_options") + _MODEL_KEYS + _STATE + tuple(_PULSE)
+                 + tuple(_PUSH) + _SIM_KEYS + ("basin_grid", "basin_range"))
+
+
+def scenarios(grid, base=None):
+    """The Cartesian product of ``grid`` over ``base``.
+
+    Parameters
+    ----------
+    grid : dict
+        option → list of values (the last option varies fastest).
+    base : dict, optional
+        Options common to every scenario (a grid entry overrides it).
+
+    Returns
+    -------
+    list of dict
+    """
+    if not isinstance(grid, dict) or not grid:
+        raise ParameterError(f"grid must be a non-empty dict of option -> list of values, got {grid!r}")
+    for k, vals in grid.items():
+        if isinstance(vals, (str, bytes)) or not hasattr(vals, "__iter__"):
+            raise ParameterError(f"grid[{k!r}] must be a list of values, got {vals!r}")
+        if len(list(vals)) == 0:
+            raise ParameterError(f"grid[{k!r}] is empty")
+    keys = list(grid)
+    base = dict(base or {})
+    return [{**base, **dict(zip(keys, combo))} for combo in itertools.product(*(list(grid[k]) for k in keys))]
+
+
+def _plain(x):
+    """numpy scalars → Python numbers (rows must pickle and compare cleanly)."""
+    if isinstance(x, np.generic):
+        return x.item()
+    return x
+
+
+def run_scenario(scenario):
+    """Run one scenario (see the module docstring for its keys).
+
+    Returns
+    -------
+    dict
+        For a single run: outcome (simulate's), recovered (the basin criterion:
+        did not fall, final |θ_i| < 0.01 rad and |θ̇_i| < 0.05 rad/s), settling_time
+        (s or NaN), event_time (s or NaN), peak_theta1, peak_theta2 (rad), peak_u
+        (N·m, largest over inputs), min_grf_z (N). For a basin scenario:
+        recovered_fraction and the counts of each outcome.
+    """
+    from .basin import basin_map, classify
+    from .control import make_controller
+    from .models import load
+    from .simulate import simulate
+
+    unknown = sorted(set(scenario) - set(SCENARIO_KEYS))
+    if unknown:
+        raise ParameterError(f"unknown scenario option(s) {', '.join(map(repr, unknown))}; "
+                             f"valid: {', '.join(SCENARIO_KEYS)}")
+    s = {k: _plain(v) for k, v in scenario.items()}
+    model = load(s.get("model", "thesis-case2"), **{k: s[k] for k in _MODEL_KEYS if k in s})
+    ctrl_name = s.get("controller", "lqr")
+    ctrl_opts = s.get("controller_options") or {}
+    sim = {k: s[k] for k in _SIM_KEYS if k in s}
+    sim.setdefault("t_final", 5.0)
+    if "basin_grid" in s or "basin_range" in s:
+        for k in ("integrator", "linear"):
+            if sim.pop(k, None) not in (None, "rk4", False):
+                raise ParameterError(f"basin scenarios are nonlinear RK4 runs; drop {k!r}")
+        bmap = basin_map(model, ctrl_name, grid=int(s.get("basin_grid", 21)),
+                         range_=float(s.get("basin_range", 0.6)), controller_options=ctrl_opts,
+                         compare_lqr=False, **sim)
+        return {"recovered_fraction": bmap.recovered_fraction,
+                **{f"n_{k.replace(' ', '_')}": v for k, v in bmap.counts().items()}}
+    sim.setdefault("integrator", "rk4")
+    x0 = [float(s.get(k, d)) for k, d in zip(_STATE, (0.1, 0.0, 0.0, 0.0))]
+    pulses = []
+    if s.get("pulse_amplitude") is not None:
+        p = {k: s.get(k, d) for k, d in _PULSE.items()}
+        pulses.append((p["pulse_amplitude"], p["pulse_start"], p["pulse_duration"], p["pulse_channel"]))
+    pushes = []
+    if s.get("push_force") is not None:
+        p = {k: s.get(k, d) for k, d in _PUSH.items()}
+        pushes.append((p["push_force"], p["push_start"], p["push_duration"], p["push_height"], p["push_link"]))
+    ctrl = make_controller(ctrl_name, model, **ctrl_opts)
+    r = simulate(model, ctrl, x0=x0, torque_pulses=pulses, pushes=pushes, **sim)
+    nan = math.nan
+    return {
+        "outcome": r.outcome,
+        "recovered": classify(r.outcome, r.x[-1]) == "stabilized",
+        "settling_time": nan if r.settling_time is None else float(r.settling_time),
+        "event_time": nan if r.event_time is None else float(r.event_time),
+        "peak_theta1": float(r.peaks["theta1"]),
+        "peak_theta2": float(r.peaks["theta2"]),
+        "peak_u": float(max(r.peaks["u"])),
+        "min_grf_z": float(r.peaks["grf_z_min"]),
+    }
+
+
+def local_executor(max_workers=None):
+    """A ``ProcessPoolExecutor`` on the 'forkserver' start method (fork is unsafe
+    once the batch engine's OpenMP threads have run in this process)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(max_workers=max_workers or os.cpu_count() or 1,
+                               mp_context=multiprocessing.get_context("forkserver"))
+
+
+def _is_dask_client(executor):
+    return type(executor).__module__.split(".")[0] == "distributed" and hasattr(executor, "gather")
+
+
+def map_tasks(fn, items, executor=None, *, max_workers=None, progress=False, desc="tasks"):
+    """``[fn(item) for item in items]`` on an executor, in order.
+
+    Parameters
+    ----------
+    fn : callable
+        Must pickle (a module-level function) for anything but 'serial'.
+    items : sequence
+    executor : None, 'serial', str, concurrent.futures.Executor or distributed.Client
+        None: local processes (:func:`local_executor`, ``max_workers``); 'serial':
+        this process; 'tcp://HOST:PORT' (or any scheduler address): connect a
+        Dask ``distributed.Client`` for the call; an Executor or Client: use it
+        (it is not shut down).
+    progress : bool
+        tqdm progress bar on stderr.
+    """
+    from tqdm import tqdm
+
+    items = list(items)
+    bar = tqdm(total=len(items), unit="task", desc=desc, disable=not progress, leave=False)
+    try:
+        if executor == "serial":
+            out = []
+            for it in items:
+                out.append(fn(it))
+                bar.update(1)
+            return out
+        if isinstance(executor, str):
+            if "://" not in executor:
+                raise ParameterError(f"executor must be 'serial' or a scheduler address like "
+                                     f"'tcp://HOST:PORT', got {executor!r}")
+            from distributed import Client
+
+            with Client(executor) as client:
+                return _map_dask(client, fn, items, bar)
+        if executor is None:
+            with local_executor(max_workers) as pool:
+                return _map_executor(pool, fn, items, bar)
+        if _is_dask_client(executor):
+            return _map_dask(executor, fn, items, bar)
+        if hasattr(executor, "submit"):
+            return _map_executor(executor, fn, items, bar)
+        raise ParameterError(f"executor must be None, 'serial', a scheduler address, a "
+                             f"concurrent.futures.Executor or a distributed.Client, got {executor!r}")
+    finally:
+        bar.close()
+
+
+def _map_executor(pool, fn, items, bar):
+    from concurrent.futures import as_completed
+
+    futs = {pool.submit(fn, it): i for i, it in enumerate(items)}
+    out = [None] * len(items)
+    for fut in as_completed(futs):
+        out[futs[fut]] = fut.result()
+        bar.update(1)
+    return out
+
+
+def _map_dask(client, fn, items, bar):
+    from distributed import as_completed
+
+    futs = client.map(fn, items, pure=False)
+    index = {f.key: i for i, f in enumerate(futs)}
+    out = [None] * len(items)
+    for fut in as_completed(futs):
+        out[index[fut.key]] = fut.result()
+        bar.update(1)
+    return out
+
+
+def _row(args):
+    run, scenario = args
+    result = run(scenario)
+    if not isinstance(result, dict):
+        raise ParameterError(f"run(scenario) must return a dict, got {type(result).__name__}")
+    return {**{k: _plain(v) for k, v in scenario.items()}, **result}
+
+
+def sweep(grid, run=None, executor=None, *, base=None, max_workers=None, as_frame=None, progress=False):
+    """Run every scenario of a grid and return the table.
+
+    Parameters
+    ----------
+    grid : dict
+        option → list of values, e.g. ``{"hip_stiffness": [0, 2, 5], "theta1": [0.05, 0.1]}``.
+    run : callable or dict, optional
+        ``run(scenario) -> dict`` (picklable for processes/Dask), or a dict of
+        base options for the default :func:`run_scenario` (the "scenario spec").
+    executor : see :func:`map_tasks`
+        None (local processes), 'serial', 'tcp://HOST:PORT', an Executor or a
+        ``distributed.Client``.
+    base : dict, optional
+        Options common to every scenario.
+    max_workers : int, optional
+        Local processes (default: the CPU count).
+    as_frame : bool, optional
+        Return a pandas DataFrame (default: if pandas is installed) or a list of dicts.
+    progress : bool
+
+    Returns
+    -------
+    pandas.DataFrame or list of dict
+        One row per scenario in grid order: the scenario's options, then the
+        run's results.
+
+    Examples
+    --------
+    >>> from balance_pin.sweep import sweep
+    >>> table = sweep({"hip_stiffness": [0.0, 2.0], "theta1": [0.05, 0.1]},
+    ...               base={"model": "thesis-case2", "t_final": 5.0}, executor="serial")
+    >>> [bool(r) for r in table["recovered"]]
+    [True, True, True, True]
+
+    Local processes and Dask use the 'forkserver'/'spawn' start methods: a script
+    that calls :func:`sweep` needs the ``if __name__ == "__main__":`` guard.
+    """
+    if isinstance(run, dict):
+        base = {**run, **(base or {})}
+        run = None
+    run = run or run_scenario
+    if not callable(run):
+        raise ParameterError(f"run must be a callable run(scenario) -> dict or a dict of options, got {run!r}")
+    todo = scenarios(grid, base)
+    rows = map_tasks(_row, [(run, s) for s in todo], executor, max_workers=max_workers,
+                     progress=progress, desc="sweep")
+    if as_frame is False:
+        return rows
+    try:
+        import pandas as pd
+    except ImportError:
+        if as_frame:
+            raise ImportError("as_frame=True needs pandas: pip install pandas") from None
+        return rows
+    return pd.DataFrame(rows)
