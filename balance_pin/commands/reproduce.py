@@ -1,0 +1,51 @@
+"""``balance-pin reproduce``: the thesis reproduction report (chapter 5, re-examined)."""
+
+from __future__ import annotations
+
+import shlex
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "reproduce",
+        help="run every chapter-5 scenario and write the reproduction report",
+        description=("Run every scenario of the thesis's chapter 5 for the thesis's constants "
+                     "(thesis-case1/2) and the first-principles models (subject-rods/prisms), the "
+                     "diagnosis of the elastic hip and the ±10 %% sensitivity study; write "
+                     "DIR/report.md, DIR/report.html, DIR/summary.json, DIR/figures/*.png and "
+                     "DIR/csv/*.csv (one time series per run; absolute angles, SI units)."),
+    )
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    p.add_argument("--force", action="store_true", help="overwrite existing output files in DIR")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--quick", action="store_true",
+                   help="reduced set (a few scenarios, thesis-case2 and subject-prisms, 4 sensitivity "
+                        "parameters): for tests")
+    g.add_argument("--full", action="store_true",
+                   help="also sensitivity on thesis-case1 and subject-rods and an RK4 re-run of every "
+                        "scenario (integrator cross-check)")
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="worker processes (default min(2, CPUs))")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def run(args):
+    from ..errors import ParameterError
+    from ..report.reproduce import reproduce
+
+    if args.jobs is not None and not 1 <= args.jobs <= 64:
+        raise ParameterError(f"--jobs must be in [1, 64], got {args.jobs}")
+    command = " ".join(["balance-pin reproduce", "--out", shlex.quote(str(args.out))]
+                       + [f for f, on in (("--quick", args.quick), ("--full", args.full),
+                                          ("--force", args.force)) if on])
+    rep = reproduce(args.out, quick=args.quick, full=args.full, force=args.force, jobs=args.jobs,
+                    progress=not args.no_progress, command=command)
+    confirmed = sum(1 for v in rep.verdicts.values() if v.status == "confirmed")
+    refuted = sum(1 for v in rep.verdicts.values() if v.status == "refuted")
+    partly = sum(1 for v in rep.verdicts.values() if v.status == "partly confirmed")
+    print(f"wrote {rep.out_dir}/report.md, report.html, summary.json, {len(rep.files)} figures, "
+          f"{sum(1 for o in rep.runs.values() if o.csv)} CSV files in {rep.wall_time_s:.1f} s")
+    print(f"claims x models: {confirmed} confirmed, {partly} partly, {refuted} refuted "
+          f"(of {len(rep.verdicts)} judged; see report.md)")
+    return 0

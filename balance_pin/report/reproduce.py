@@ -1,0 +1,254 @@
+"""``reproduce(out_dir)``: run every chapter-5 scenario and write the report.
+
+Output folder layout (every file written atomically; existing files are replaced
+only with ``force``)::
+
+    DIR/report.md        the report (Markdown)
+    DIR/report.html      the same content, self-contained (figures embedded)
+    DIR/summary.json     every run's outcome and every verdict, machine-readable
+    DIR/figures/*.png    state vs time and floor forces vs time per scenario; tornado plots
+    DIR/csv/*.csv        one time series per run (columns: SimulationResult.columns)
+
+Angles are ABSOLUTE (θ1, θ2 from the upward vertical, rad); SI units.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import platform
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import BalancePinError
+from ..io import atomic_write
+from . import content, figures
+from .judge import judge_inertia, judge_runs
+from .plan import plan_diagnosis_runs, plan_scenario_runs
+from .runs import execute
+from .scenarios import FIRST_PRINCIPLES_MODELS, SCENARIOS, THESIS_MODELS
+from .sensitivity import PARAMETERS, REFERENCES, evaluate, plan_cases
+
+__all__ = ["reproduce", "Reproduction", "planned_outputs", "QUICK_MODELS"]
+
+#: Models of the reduced ``quick`` run (one thesis case, one first-principles model).
+QUICK_MODELS = ("thesis-case2", "subject-prisms")
+#: Sensitivity parameters of the ``quick`` run.
+QUICK_PARAMETERS = ("m2", "I2", "K", "R")
+#: Extra sensitivity references of the ``full`` run: label → (model, spring form).
+FULL_REFERENCES = {
+    "thesis-case1, K = 2 (thesis form)": ("thesis-case1", "thesis"),
+    "subject-rods, K = 2 (physical)": ("subject-rods", "physical"),
+}
+
+
+@dataclass
+class Reproduction:
+    """Everything the report is written from."""
+
+    out_dir: Path
+    scenarios: tuple
+    runs: dict            # key → RunOutcome
+    scenario_runs: list   # RunSpec
+    diagnosis_runs: list  # RunSpec
+    rk4_runs: list        # RunSpec (full only)
+    sensitivity: list     # SensitivityResult
+    verdicts: dict        # (scenario id, label) → Verdict
+    inertia_verdicts: dict  # scenario id → {'thesis': Verdict, 'first principles': Verdict}
+    models: tuple
+    quick: bool
+    full: bool
+    wall_time_s: float = 0.0
+    timings: dict = field(default_factory=dict)
+    files: list = field(default_factory=list)
+
+    def runs_of(self, scenario_id, label=None, system=None, specs=None):
+        """RunOutcomes of a scenario (optionally one model label / system)."""
+        specs = self.scenario_runs if specs is None else specs
+        return [self.runs[s.key] for s in specs
+                if s.scenario == scenario_id and (label is None or s.label == label)
+                and (system is None or s.system == system)]
+
+
+def _select(quick):
+    scenarios = tuple(s for s in SCENARIOS if s.quick) if quick else SCENARIOS
+    models = QUICK_MODELS if quick else THESIS_MODELS + FIRST_PRINCIPLES_MODELS
+    return scenarios, models
+
+
+def planned_outputs(out_dir, specs, scenarios, references=()):
+    """Paths the run will write (to refuse overwriting before any work is done)."""
+    out = Path(out_dir)
+    paths = [out / "report.md", out / "report.html", out / "summary.json"]
+    paths += [out / "csv" / f"{s.key}.csv" for s in specs]
+    paths += [out / "figures" / name for name in content.figure_names(scenarios, references)]
+    return paths
+
+
+def _pool_map(fn, items, jobs, bar):
+    if jobs <= 1 or len(items) < 2:
+        out = []
+        for it in items:
+            out.append(fn(it))
+            bar.update(1)
+        return out
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as ex:
+        futures = [ex.submit(fn, it) for it in items]
+        out = []
+        for f in futures:
+            out.append(f.result())
+            bar.update(1)
+    return out
+
+
+class _Execute:
+    """Picklable ``execute`` with the CSV folder bound."""
+
+    def __init__(self, csv_dir, force):
+        self.csv_dir, self.force = csv_dir, force
+
+    def __call__(self, spec):
+        return execute(spec, csv_dir=self.csv_dir, force=self.force)
+
+
+def reproduce(out_dir, *, quick=False, full=False, force=False, jobs=None, progress=True,
+              command="balance-pin reproduce"):
+    """Run the chapter-5 scenarios, the diagnosis and the sensitivity study; write the report.
+
+    Parameters
+    ----------
+    out_dir : path
+        Output folder (created if missing).
+    quick : bool
+        Reduced set: the scenarios marked ``quick``, models thesis-case2 and
+        subject-prisms, 4 sensitivity parameters on one reference (for tests).
+    full : bool
+        Also: sensitivity on thesis-case1 and subject-rods, and every scenario run
+        re-simulated with fixed-step RK4 (1 ms) to show the outcomes do not depend
+        on the integrator.
+    force : bool
+        Overwrite existing output files.
+    jobs : int, optional
+        Worker processes (default: min(2, CPU count)).
+    progress : bool
+        Show a tqdm progress bar on stderr.
+
+    Returns
+    -------
+    Reproduction
+    """
+    from tqdm import tqdm
+
+    if quick and full:
+        raise BalancePinError("choose at most one of quick and full")
+    t_start = time.perf_counter()
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise BalancePinError(f"--out {out} exists and is not a folder")
+    scenarios, models = _select(quick)
+    scenario_runs = plan_scenario_runs(scenarios, models)
+    diag_models = tuple(m for m in models if m.startswith("thesis"))
+    diagnosis_runs = plan_diagnosis_runs(diag_models, scenarios)
+    rk4_runs = [dataclasses.replace(s, integrator="rk4") for s in scenario_runs] if full else []
+    all_specs = list({s.key: s for s in scenario_runs + diagnosis_runs + rk4_runs}.values())
+    refs = dict(REFERENCES)
+    if full:
+        refs.update(FULL_REFERENCES)
+    if quick:
+        first = next(iter(REFERENCES))
+        refs = {first: REFERENCES[first]}
+        cases = plan_cases(references={first: REFERENCES[first]}, parameters=QUICK_PARAMETERS)
+    else:
+        cases = plan_cases(references=refs, parameters=tuple(PARAMETERS))
+    existing = [p for p in planned_outputs(out, all_specs, scenarios, tuple(refs)) if p.exists()]
+    if existing and not force:
+        more = f" (and {len(existing) - 1} more)" if len(existing) > 1 else ""
+        raise FileExistsError(f"{existing[0]} exists{more}; pass --force to overwrite")
+    (out / "csv").mkdir(parents=True, exist_ok=True)
+    (out / "figures").mkdir(parents=True, exist_ok=True)
+
+    jobs = jobs or max(1, min(2, os.cpu_count() or 1))
+    n_fig = len(content.figure_names(scenarios, tuple(refs)))
+    timings = {}
+    with tqdm(total=len(all_specs) + len(cases) + n_fig + 1, desc="reproduce", unit="task",
+              disable=not progress, file=sys.stderr, dynamic_ncols=True) as bar:
+        t0 = time.perf_counter()
+        outcomes = _pool_map(_Execute(str(out / "csv"), force), all_specs, jobs, bar)
+        timings["simulations"] = time.perf_counter() - t0
+        runs = {o.spec.key: o for o in outcomes}
+        t0 = time.perf_counter()
+        sens = _pool_map(evaluate, cases, jobs, bar)
+        timings["sensitivity"] = time.perf_counter() - t0
+
+        verdicts, inertia_verdicts = _judge_all(scenarios, scenario_runs, runs, models)
+        rep = Reproduction(out_dir=out, scenarios=scenarios, runs=runs, scenario_runs=scenario_runs,
+                           diagnosis_runs=diagnosis_runs, rk4_runs=rk4_runs, sensitivity=sens,
+                           verdicts=verdicts, inertia_verdicts=inertia_verdicts, models=models,
+                           quick=quick, full=full, timings=timings)
+        t0 = time.perf_counter()
+        names = _pool_map(figures.Render(str(out / "figures"), force), content.figure_jobs(rep), jobs, bar)
+        rep.files += [f"figures/{n}" for n in names]
+        timings["figures"] = time.perf_counter() - t0
+        rep.wall_time_s = time.perf_counter() - t_start
+        doc = content.build_document(rep, command=command, environment=_environment(jobs))
+        atomic_write(out / "report.md", lambda f: f.write(doc.markdown()), force=force)
+        atomic_write(out / "report.html", lambda f: f.write(doc.html(base_dir=out)), force=force)
+        atomic_write(out / "summary.json", lambda f: json.dump(content.summary(rep), f, indent=1),
+                     force=force)
+        bar.update(1)
+    rep.wall_time_s = time.perf_counter() - t_start
+    return rep
+
+
+def _judge_all(scenarios, specs, runs, models):
+    verdicts, inertia = {}, {}
+    for sc in scenarios:
+        labels = []
+        for s in specs:
+            if s.scenario == sc.id and s.label not in labels:
+                labels.append(s.label)
+        for label in labels:
+            rs = [runs[s.key] for s in specs if s.scenario == sc.id and s.label == label]
+            verdicts[(sc.id, label)] = judge_runs(sc, rs)
+        if sc.kind == "inertia":
+            for group, (a, b) in (("thesis", ("thesis-case1", "thesis-case2")),
+                                  ("first principles", ("subject-rods", "subject-prisms"))):
+                if a not in models or b not in models:
+                    continue
+                pairs = []
+                for system in sc.systems:
+                    ra = [runs[s.key] for s in specs if s.scenario == sc.id and s.label == a
+                          and s.system == system]
+                    rb = [runs[s.key] for s in specs if s.scenario == sc.id and s.label == b
+                          and s.system == system]
+                    if ra and rb:
+                        pairs.append((system, ra[0], rb[0]))
+                inertia[(sc.id, group)] = judge_inertia(sc, pairs)
+    return verdicts, inertia
+
+
+def _environment(jobs):
+    import numpy
+    import pinocchio
+    import scipy
+
+    try:
+        import control
+        ctrl = control.__version__
+    except Exception:  # pragma: no cover
+        ctrl = "?"
+    from .. import __version__
+
+    return {
+        "balance-pin": __version__, "python": platform.python_version(),
+        "pinocchio": pinocchio.__version__, "numpy": numpy.__version__, "scipy": scipy.__version__,
+        "python-control": ctrl, "machine": f"{platform.machine()}, {os.cpu_count()} CPUs",
+        "worker processes": jobs,
+    }

@@ -1,0 +1,198 @@
+"""The reproduction report: end to end through the CLI (reduced --quick set), the claim
+judge, the §5.2.1 hip-spring diagnosis, the printed tables and the report writer."""
+
+import csv
+import json
+import re
+
+import numpy as np
+import pytest
+
+import balance_pin as bp
+from balance_pin.cli import main
+from balance_pin.report.judge import SETTLING_TOL_S, judge_runs
+from balance_pin.report.runs import RunOutcome, RunSpec, execute, settling_time
+from balance_pin.report.scenarios import SCENARIOS, Claim, Scenario, scenario
+from balance_pin.report.tables import THESIS_TABLES, compare_table, linear_result
+from balance_pin.report.writer import Document
+
+
+@pytest.fixture(scope="module")
+def quick_report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report") / "out"
+    status = main(["reproduce", "--out", str(out), "--quick", "--no-progress"])
+    return status, out
+
+
+def test_reproduce_quick_end_to_end(quick_report):
+    status, out = quick_report
+    assert status == 0
+    md = (out / "report.md").read_text()
+    html = (out / "report.html").read_text()
+    summary = json.loads((out / "summary.json").read_text())
+    # Table 5.4's λ as computed now (not a copy of the thesis): independent linearization,
+    # printed to 4 decimals, equal to the thesis's printed 4.0863 / 2.4710.
+    ev = np.sort(bp.linearize(bp.load("thesis-case2")).eigenvalues.real)
+    assert f"{ev[-1]:.4f}" == "4.0863" and f"{ev[-2]:.4f}" == "2.4710"
+    row = re.search(r"\| λ4 \(1/s\) \| 4\.0863 \| ([-0-9.]+) \|", md)
+    assert row and float(row.group(1)) == pytest.approx(ev[-1], abs=5e-5)
+    row = re.search(r"\| λ4 \(1/s\) \| 4\.1001 \| ([-0-9.]+) \|", md)  # Table 5.8
+    assert row and float(row.group(1)) == pytest.approx(4.1001, abs=5e-5)
+    assert "4.0863" in html and "data:image/png;base64," in html
+    assert "docs/errata.md" in md
+    # every run has a CSV whose numbers are the summary's: recompute the settling time
+    # (last sample with |θ1| or |θ2| ≥ 0.01 rad) from the raw time series
+    runs = summary["runs"]
+    assert len(runs) >= 20
+    for key, r in runs.items():
+        path = out / "csv" / r["csv"]
+        with open(path) as f:
+            rows = list(csv.reader(f))
+        header, data = rows[0], np.array(rows[1:], float)
+        assert header[:5] == ["t", "theta1", "theta2", "dtheta1", "dtheta2"]
+        assert {"u", "grf_x", "grf_y"} <= set(header)
+        th = data[:, 1:3]
+        assert np.abs(th).max() == pytest.approx(max(r["peaks"]["theta1"], r["peaks"]["theta2"]), rel=1e-12)
+        if r["outcome"] == "stabilized":
+            outside = np.flatnonzero(np.abs(th).max(axis=1) >= 0.01)
+            assert r["settling_time"] == pytest.approx(data[outside[-1], 0] if outside.size else 0.0, abs=1e-12)
+    # figures exist and are PNGs, and the report links each of them
+    pngs = sorted((out / "figures").glob("*.png"))
+    assert len(pngs) >= 8
+    for p in pngs:
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert f"figures/{p.name}" in md
+    # the measured wall time is reported
+    assert re.search(r"in \*\*[0-9.]+ s\*\* wall time", md)
+
+
+def test_quick_report_states_the_diagnosed_verdicts(quick_report):
+    """The verdicts in summary.json follow the runs: base 5.5 confirmed for the thesis constants,
+    the first-principles body falls there; §5.2.1 confirmed only with the Simulink sign."""
+    _, out = quick_report
+    summary = json.loads((out / "summary.json").read_text())
+    v = {(x["scenario"], x["label"]): x["status"] for x in summary["verdicts"]}
+    assert v[("5.5", "thesis-case2")] == "confirmed"
+    assert v[("5.5", "subject-prisms")] == "refuted"
+    assert v[("5.2.1", "thesis-case2 (Simulink sign)")] == "confirmed"
+    assert v[("5.2.1", "thesis-case2")] == "partly confirmed"  # linear ok, nonlinear stabilizes
+    md = (out / "report.md").read_text()
+    assert "must therefore have come from Annex B2's blocks" in md
+
+
+def test_existing_output_needs_force(quick_report, capsys):
+    _, out = quick_report
+    capsys.readouterr()
+    assert main(["reproduce", "--out", str(out), "--quick", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "exists" in err and "--force" in err
+
+
+def test_simulink_sign_explains_5_2_1():
+    """§5.2.1: from (0.1, 0.01) rad the thesis's LQR (designed on Maple D2's sign, K = 2) stabilizes
+    the plant with the same sign but not Annex B2's Simulink plant; Table 5.8's design both times."""
+    common = dict(scenario="t", model="thesis-case2", system="nonlinear", x0=(0.1, 0.01), stiffness=2.0,
+                  design_spring="thesis", t_final=5.0)
+    same = execute(RunSpec(**common, plant_spring="thesis"))
+    simulink = execute(RunSpec(**common, plant_spring="thesis-simulink"))
+    base = execute(RunSpec(scenario="t", model="thesis-case2", system="nonlinear", x0=(0.1, 0.01), t_final=5.0))
+    assert same.outcome == "stabilized" and base.outcome == "stabilized"
+    assert simulink.outcome == "fell" and 0.5 < simulink.event_time < 1.0
+    # the base run is already close to the fall limit π/2: θ2 peaks above 1.4 rad
+    assert 1.4 < base.peaks["theta2"] < np.pi / 2
+
+
+def test_thesis_floor_force_criterion_on_the_run():
+    """Eq. 4.40 as printed, on the run from (0.05, 0): never positive (the thesis's 'plausible');
+    the correct vertical reaction at t = 0 is larger than the weight, the printed one negative."""
+    r = execute(RunSpec(scenario="t", model="thesis-case2", system="nonlinear", x0=(0.05, 0.0), t_final=5.0))
+    assert r.thesis_f01y_positive is False and r.thesis_f01y_max < 0
+    m = bp.load("thesis-case2")
+    weight = m.total_mass * m.g
+    assert r.grf[-1, 1] == pytest.approx(weight, rel=1e-6)  # settled: back to the weight
+    d = m.description
+    assert r.thesis_f01[-1, 1] == pytest.approx((d.m1 - d.m2) * m.g, rel=1e-5)
+
+
+@pytest.mark.parametrize("key", ["5.4", "5.8"])
+def test_printed_tables_within_their_rounding(key):
+    """λ and Co printed to 4 decimals (≤ 5e-5 off), K to 10³ with 3-4 decimals (≤ 0.5 N·m/rad)."""
+    opts = {} if key == "5.4" else {"hip_stiffness": 2.0, "hip_spring": "thesis"}
+    rows = compare_table(THESIS_TABLES[key], linear_result("thesis-case2", **opts))
+    assert len(rows) == 4 + 8 + 4
+    for name, printed, computed, diff in rows:
+        tol = 0.5 if name.startswith("K") else 5e-5
+        assert diff <= tol, (name, printed, computed)
+
+
+def test_annex_b1_stiffness_misses_table_5_8():
+    rows = compare_table(THESIS_TABLES["5.8"], linear_result("thesis-case2", hip_stiffness=2.7, hip_spring="thesis"))
+    lam = dict((n, d) for n, _, _, d in rows)
+    assert lam["λ4 (1/s)"] > 4e-3  # 4.1049 vs 4.1001
+
+
+def _outcome(system, outcome, ts=None, peak2=0.0):
+    spec = RunSpec(scenario="x", model="thesis-case2", system=system, x0=(0.1, 0.0))
+    return RunOutcome(spec=spec, outcome=outcome, settling_time=ts,
+                      peaks={"theta2": peak2}, event_time=0.5 if outcome == "fell" else None)
+
+
+def test_judge_tolerances_and_statuses():
+    sc = Scenario("z", "t", "§", "base", ("nonlinear",), (0.1, 0.0),
+                  Claim("c", stabilizes=True, settling_time=3.5, peak_theta2=1.3))
+    ok = judge_runs(sc, [_outcome("nonlinear", "stabilized", 3.5 - SETTLING_TOL_S, 1.3 * 1.09)])
+    assert ok.status == "confirmed"
+    late = judge_runs(sc, [_outcome("nonlinear", "stabilized", 3.5 + SETTLING_TOL_S + 0.01, 1.3)])
+    assert late.status == "partly confirmed"
+    assert [c.agrees for c in late.checks] == [True, False, True]
+    fell = judge_runs(sc, [_outcome("nonlinear", "fell", None, np.pi / 2)])
+    assert fell.status == "refuted"
+    per_system = Scenario("y", "t", "§", "elastic", ("linear", "nonlinear"), (0.1, 0.01),
+                          Claim("c", stabilizes=(("linear", True), ("nonlinear", False))))
+    v = judge_runs(per_system, [_outcome("linear", "stabilized", 2.0), _outcome("nonlinear", "fell")])
+    assert v.status == "confirmed"
+    missing = RunOutcome(spec=RunSpec("x", "thesis-case2", "nonlinear", (0.0, 0.0), controller="nope"),
+                         available=False)
+    assert judge_runs(sc, [missing]).status == "not run"
+
+
+def test_missing_controller_is_reported_not_raised():
+    out = execute(RunSpec("x", "thesis-case2", "nonlinear", (0.05, 0.0), controller="no-such-controller"))
+    assert out.available is False and "no-such-controller" in out.message
+
+
+def test_settling_time_definition():
+    t = np.arange(6) * 0.5
+    x = np.zeros((6, 4))
+    x[:, 1] = [0.1, 0.05, 0.02, 0.009, 0.011, 0.0]
+    assert settling_time(t, x, 0.01) == 2.0
+    assert settling_time(t, np.zeros((6, 4)), 0.01) == 0.0
+
+
+def test_scenario_table_covers_the_thesis_map():
+    ids = {s.id for s in SCENARIOS}
+    for sid in ("5.3", "5.4", "5.5", "5.6", "5.1.1", "5.7–5.8", "5.9–5.12", "5.15–5.16", "5.17–5.18",
+                "5.19–5.20", "5.21", "5.22", "5.23", "5.24", "5.2.1", "5.25–5.26", "5.27–5.30",
+                "5.31–5.32", "5.33–5.34", "5.35–5.36", "5.37", "5.38", "5.39"):
+        assert sid in ids
+    assert scenario("5.5").x0 == (0.1, 0.0) and scenario("5.5").systems == ("nonlinear",)
+    with pytest.raises(KeyError):
+        scenario("9.9")
+
+
+def test_writer_renders_the_same_content(tmp_path):
+    png = tmp_path / "f.png"
+    png.write_bytes(b"\x89PNG\r\n\x1a\nfake")
+    doc = Document("T")
+    doc.h(1, "Section")
+    doc.p("a **b** `c|d` [e](x.md)")
+    doc.table(["h1", "h|2"], [["1", "a|b"]], caption="cap", align="lr")
+    doc.figure("f.png", "fig")
+    doc.bullets(["i"])
+    md = doc.markdown()
+    assert "## Section" in md and "| h1 | h\\|2 |" in md and "|---|---:|" in md and "![fig](f.png)" in md
+    html = doc.html(base_dir=tmp_path)
+    assert "<strong>b</strong>" in html and "<code>c|d</code>" in html and '<a href="x.md">e</a>' in html
+    assert "<td class=\"r\">a|b</td>" in html and "<caption>cap</caption>" in html
+    assert "data:image/png;base64,iVBORw0KGgpmYWtl" in html
+    assert 'src="f.png"' in doc.html(base_dir=tmp_path, embed=False)
