@@ -1,5 +1,6 @@
 # make demo  - create .venv, install balance-pin, run the main job
 # make test  - create .venv, install balance-pin with test extras, run the whole test suite
+# make bench - time the 101x101 LQR basin map on the batch engine against naive loops (prints ratios)
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -23,6 +24,9 @@ test: venv
 
 urdf: venv
 	$(BIN)/python tools/generate_urdfs.py
+
+bench: venv
+	$(BIN)/python tools/bench.py
 
 clean:
 	rm -rf $(VENV) $(OUT)

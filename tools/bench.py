@@ -1,0 +1,196 @@
+"""Benchmark: the 101 x 101 LQR basin map on the batch engine against naive loops.
+
+The map: thesis-case2, LQR (thesis Q, R), initial absolute (θ1, θ2) on a 101 x 101
+grid over [-0.6, 0.6] rad, zero velocity, 5 s, RK4 at 1 ms, continuous-time
+feedback (10,201 closed-loop runs). In the same run it times, on a sample of the
+same grid points (stratified by the map's outcome, then extrapolated to all
+10,201 runs with the map's outcome counts):
+
+(a) a naive loop of ``scipy.integrate.solve_ivp`` runs (RK45, rtol 1e-6,
+    atol 1e-9, a terminal event at the fall limit) on ``pin.aba``;
+(b) one-run-at-a-time RK4 stepping at 1 ms with ``pin.aba`` per stage (Python loop);
+(c) the library's own ``simulate(..., integrator='rk4')`` per point (what a basin
+    map of a non-linear controller costs per point).
+
+Every figure and every ratio is printed; no timed test depends on it.
+
+Usage: ``python tools/bench.py [--grid 101] [--samples 20] [--repeats 3] [--json]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import statistics
+import time
+
+import numpy as np
+import pinocchio as pin
+from scipy.integrate import solve_ivp
+
+import balance_pin as bp
+from balance_pin import batch
+from balance_pin.basin import basin_map
+from balance_pin.control import make_controller
+from balance_pin.simulate import simulate
+
+T_FINAL, DT, FALL = 5.0, 1e-3, math.pi / 2
+
+
+def aba_rk4_run(model, K, x0):
+    """One run: RK4 at 1 ms, pin.aba at every stage, stop at the fall limit."""
+    pm, data = model.pin_model, model.pin_model.createData()
+    S, Kq, Dq = model.S, model._K_spring, model._D_spring
+    Tm, Ti = bp.coordinates.T, bp.coordinates.T_INV
+
+    def f(x):
+        q, v = Ti @ x[:2], Ti @ x[2:]
+        tau = S @ (-K @ x) - Kq @ q - Dq @ v
+        return np.concatenate([x[2:], Tm @ pin.aba(pm, data, q, v, tau)])
+
+    x = np.asarray(x0, float)
+    for _ in range(round(T_FINAL / DT)):
+        k1 = f(x)
+        k2 = f(x + 0.5 * DT * k1)
+        k3 = f(x + 0.5 * DT * k2)
+        k4 = f(x + DT * k3)
+        x = x + DT / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        if np.any(np.abs(x[:2]) >= FALL):
+            return "fell"
+    ok = np.all(np.abs(x[:2]) < 0.01) and np.all(np.abs(x[2:]) < 0.05)
+    return "stabilized" if ok else "not settled"
+
+
+def solve_ivp_run(model, K, x0):
+    def rhs(t, x):
+        return model.state_derivative_absolute(x, -K @ x)
+
+    def fall1(t, x):
+        return FALL - abs(x[0])
+
+    def fall2(t, x):
+        return FALL - abs(x[1])
+
+    fall1.terminal = fall2.terminal = True
+    sol = solve_ivp(rhs, (0.0, T_FINAL), np.asarray(x0, float), method="RK45", rtol=1e-6, atol=1e-9,
+                    events=[fall1, fall2])
+    if sol.status == 1:
+        return "fell"
+    x = sol.y[:, -1]
+    ok = np.all(np.abs(x[:2]) < 0.01) and np.all(np.abs(x[2:]) < 0.05)
+    return "stabilized" if ok else "not settled"
+
+
+def simulate_run(model, ctrl, x0):
+    from balance_pin.basin import classify
+
+    r = simulate(model, ctrl, x0=x0, t_final=T_FINAL, integrator="rk4", dt=DT)
+    return classify(r.outcome, r.x[-1])
+
+
+def timed_sample(fn, points, expected):
+    """Seconds per run for each point, and how many agree with the map's label."""
+    times, agree = [], 0
+    for x0, lab in zip(points, expected):
+        t0 = time.perf_counter()
+        got = fn(x0)
+        times.append(time.perf_counter() - t0)
+        agree += got == lab
+    return times, agree
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--grid", type=int, default=101)
+    ap.add_argument("--range", type=float, default=0.6)
+    ap.add_argument("--samples", type=int, default=20, help="sampled runs per outcome class for (a), (b)")
+    ap.add_argument("--simulate-samples", type=int, default=8, help="sampled runs per class for (c)")
+    ap.add_argument("--repeats", type=int, default=3, help="timed repeats of the batch map")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+
+    model = bp.load("thesis-case2")
+    ctrl = make_controller("lqr", model)
+    K = ctrl.K
+    n_runs = args.grid ** 2
+    import numba
+
+    print(f"machine: {os.cpu_count()} CPUs, {platform.processor() or platform.machine()}, "
+          f"numba {numba.__version__} ({numba.config.NUMBA_NUM_THREADS} threads), pin {pin.__version__}")
+    print(f"map: thesis-case2, LQR K = {np.round(K[0], 1).tolist()}, {args.grid} x {args.grid} = {n_runs} runs, "
+          f"(θ1, θ2) in [-{args.range}, {args.range}] rad, {T_FINAL:g} s, RK4 dt = {DT:g} s, continuous feedback")
+
+    t0 = time.perf_counter()
+    basin_map(model, "lqr", grid=3, range_=args.range, t_final=0.01, compare_lqr=False)
+    first = time.perf_counter() - t0
+    walls = []
+    for _ in range(args.repeats):
+        bmap = basin_map(model, "lqr", grid=args.grid, range_=args.range, t_final=T_FINAL, compare_lqr=False)
+        walls.append(bmap.wall_time_s)
+    best, med = min(walls), statistics.median(walls)
+    counts = bmap.counts()
+    print(f"\nbatch map ({bmap.info['engine']}, numba threading layer {numba.threading_layer()}):")
+    print(f"  kernel load/compile on first call: {first:.2f} s (once per process; compiled code cached on disk)")
+    print(f"  map wall time over {args.repeats} repeats: best {best:.3f} s, median {med:.3f} s "
+          f"({n_runs / best:,.0f} runs/s); target <= 2 s")
+    print(f"  recovered {100 * bmap.recovered_fraction:.2f} %, counts {counts}")
+
+    # stratified sample of grid points by the map's outcome
+    rng = np.random.default_rng(0)
+    T1, T2 = np.meshgrid(bmap.theta1, bmap.theta2, indexing="ij")
+    labels = bmap.labels.ravel()
+    pts = np.column_stack([T1.ravel(), T2.ravel(), np.zeros(n_runs), np.zeros(n_runs)])
+
+    def sample(k):
+        chosen = {}
+        for lab, cnt in counts.items():
+            if cnt:
+                idx = np.flatnonzero(labels == lab)
+                chosen[lab] = rng.choice(idx, size=min(k, cnt), replace=False)
+        return chosen
+
+    def extrapolate(name, fn, k):
+        chosen = sample(k)
+        total, n_done, agree, per_class = 0.0, 0, 0, {}
+        for lab, idx in chosen.items():
+            times, ok = timed_sample(fn, pts[idx], labels[idx])
+            per_class[lab] = statistics.mean(times)
+            total += per_class[lab] * counts[lab]
+            n_done += len(idx)
+            agree += ok
+        detail = ", ".join(f"{lab}: {1e3 * t:.1f} ms/run" for lab, t in per_class.items())
+        print(f"\n{name}:\n  sampled {n_done} runs ({detail}); labels agree with the map on {agree}/{n_done}")
+        print(f"  extrapolated to {n_runs} runs (x outcome counts): {total:.1f} s = {total / 60:.2f} min")
+        return total, per_class, agree, n_done
+
+    t_ivp, ivp_cls, ivp_ok, ivp_n = extrapolate(
+        "(a) naive loop of solve_ivp (RK45, rtol 1e-6, atol 1e-9, fall event) on pin.aba",
+        lambda x0: solve_ivp_run(model, K, x0), args.samples)
+    t_aba, aba_cls, aba_ok, aba_n = extrapolate(
+        "(b) one run at a time, RK4 at 1 ms with pin.aba per stage (Python loop)",
+        lambda x0: aba_rk4_run(model, K, x0), args.samples)
+    t_sim, sim_cls, sim_ok, sim_n = extrapolate(
+        "(c) balance_pin.simulate(integrator='rk4', dt=1 ms) per point",
+        lambda x0: simulate_run(model, ctrl, tuple(x0)), args.simulate_samples)
+
+    print("\nratios (extrapolated loop time / best batch map time, same process):")
+    print(f"  (a) solve_ivp loop : {t_ivp / best:8.0f} x")
+    print(f"  (b) pin.aba RK4 loop: {t_aba / best:8.0f} x")
+    print(f"  (c) simulate rk4    : {t_sim / best:8.0f} x")
+    if args.json:
+        print(json.dumps({"runs": n_runs, "batch_best_s": best, "batch_median_s": med, "batch_first_call_s": first,
+                          "recovered_fraction": bmap.recovered_fraction, "counts": counts,
+                          "solve_ivp_extrapolated_s": t_ivp, "aba_rk4_extrapolated_s": t_aba,
+                          "simulate_rk4_extrapolated_s": t_sim,
+                          "ratio_solve_ivp": t_ivp / best, "ratio_aba_rk4": t_aba / best,
+                          "ratio_simulate_rk4": t_sim / best,
+                          "sample_agreement": {"solve_ivp": [ivp_ok, ivp_n], "aba_rk4": [aba_ok, aba_n],
+                                               "simulate_rk4": [sim_ok, sim_n]}}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
