@@ -23,6 +23,7 @@ import time
 
 import numpy as np
 import pinocchio as pin
+import psutil
 import pytest
 from PIL import Image
 
@@ -30,7 +31,7 @@ import balance_pin as bp
 from balance_pin.control import make_controller
 from balance_pin.simulate import simulate
 from balance_pin.urdf import COLORS
-from balance_pin.viewer import to_html
+from balance_pin.viewer import Viewer, load_animation, to_html
 from meshcat_page import page_commands, tagged_meshcat_servers
 
 WIDTH, HEIGHT = 800, 600
@@ -205,25 +206,43 @@ def browser(tmp_path_factory):
     c.close()
 
 
-def test_exported_page_in_headless_chromium(run, browser, tmp_path):
-    model, result, path = run
-    page = path.read_text()
-    session = browser.send("Target.attachToTarget", {
-        "targetId": [t for t in browser.send("Target.getTargets")["targetInfos"] if t["type"] == "page"][0]["targetId"],
-        "flatten": True})["sessionId"]
+def open_page(browser, url):
+    """A new tab showing ``url``, once meshcat has built the body and the 12 animation tracks."""
+    target = browser.send("Target.createTarget", {"url": "about:blank"})["targetId"]
+    session = browser.send("Target.attachToTarget", {"targetId": target, "flatten": True})["sessionId"]
     browser.send("Network.enable", session=session)
     browser.send("Page.enable", session=session)
     browser.send("Emulation.setDeviceMetricsOverride",
                  {"width": WIDTH, "height": HEIGHT, "deviceScaleFactor": 1, "mobile": False}, session=session)
-    browser.send("Page.navigate", {"url": path.resolve().as_uri()}, session=session)
-
-    # wait for the scene: meshcat runs the inlined commands asynchronously after load
+    browser.events.clear()
+    browser.send("Page.navigate", {"url": url}, session=session)
+    # meshcat runs the page's commands (or the server's messages) asynchronously after load
     ready = ("typeof viewer !== 'undefined' && viewer.animator.actions.length === 12 && "
              "viewer.scene_tree.find(['meshcat','body','visuals','upper_body_1','<object>']).object.type === 'Mesh'")
     deadline = time.monotonic() + 60
     while not browser.evaluate(session, ready):
-        assert time.monotonic() < deadline, "the meshcat scene did not load within 60 s"
+        assert time.monotonic() < deadline, f"the meshcat scene at {url} did not load within 60 s"
         time.sleep(0.1)
+    return session
+
+
+def screenshot(browser, session, t, path):
+    """Pause the animation at t (s from its start), render, and return the RGB screenshot."""
+    browser.evaluate(session, f"viewer.animator.pause(); viewer.animator.seek({t}); "
+                              "new Promise(r => requestAnimationFrame(() => requestAnimationFrame(() => r(1))))",
+                     await_promise=True)
+    png = base64.b64decode(browser.send("Page.captureScreenshot", {"format": "png"}, session=session)["data"])
+    path.write_bytes(png)
+    print(f"screenshot at t = {t:.2f} s: {path}")
+    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
+    assert img.shape == (HEIGHT, WIDTH, 3)
+    return img
+
+
+def test_exported_page_in_headless_chromium(run, browser, tmp_path):
+    model, result, path = run
+    page = path.read_text()
+    session = open_page(browser, path.resolve().as_uri())
 
     # the animation: one keyframe per simulation sample on every track, lasting the run
     keys = browser.evaluate(session, "viewer.animator.actions.map(a => a.getClip().tracks.map(t => t.times.length))")
@@ -240,16 +259,7 @@ def test_exported_page_in_headless_chromium(run, browser, tmp_path):
     assert cam[0] == 0.0 and cam[2] == 0.0 and cam[1] < 0  # frontal: on the -y axis, looking along +y
     head_px = {}
     for label, i in (("first", 0), ("last", len(result.t) - 1)):
-        t = float(result.t[i] - result.t[0])
-        browser.evaluate(session, f"viewer.animator.pause(); viewer.animator.seek({t}); "
-                                  "new Promise(r => requestAnimationFrame(() => requestAnimationFrame(() => r(1))))",
-                         await_promise=True)
-        png = base64.b64decode(browser.send("Page.captureScreenshot", {"format": "png"}, session=session)["data"])
-        shot = tmp_path / f"{label}.png"
-        shot.write_bytes(png)
-        print(f"screenshot at t = {t:.2f} s: {shot}")
-        img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
-        assert img.shape == (HEIGHT, WIDTH, 3)
+        img = screenshot(browser, session, float(result.t[i] - result.t[0]), tmp_path / f"{label}.png")
         cls = classify(img)
         counts = {name: int((cls == k).sum()) for k, name in enumerate(LINKS)}
         # not a blank canvas: each link colour covers a body-sized area
@@ -279,6 +289,25 @@ def test_exported_page_in_headless_chromium(run, browser, tmp_path):
                 - project(expected_links(model, result.q[0])["upper_body_1"][1]))
     assert abs(expected[0]) > 15  # 0.1 rad lean of the legs: ~9 cm at the head
     np.testing.assert_allclose(moved, expected, atol=3.0)
+
+
+def test_live_viewer_in_headless_chromium(run, browser, tmp_path):
+    """The live viewer: Chromium opens the server's URL and receives the body and the animation
+    over meshcat's websocket."""
+    model, result, _ = run
+    with Viewer(model, quiet=True) as viewer:
+        load_animation(viewer, result, play=True)
+        session = open_page(browser, viewer.url)
+        keys = browser.evaluate(session, "viewer.animator.actions.map(a => a.getClip().tracks.map(t => t.times.length))")
+        assert {n for tracks in keys for n in tracks} == {len(result.t)}
+        urls = [e["params"]["request"]["url"] for e in browser.events if e.get("method") == "Network.requestWillBeSent"]
+        host = viewer.url.split("/static/")[0]
+        assert urls and all(u.startswith((host, "data:")) for u in urls), [u[:60] for u in urls]
+        cls = classify(screenshot(browser, session, 0.0, tmp_path / "live.png"))
+        counts = {name: int((cls == k).sum()) for k, name in enumerate(LINKS)}
+        assert min(counts.values()) > 400, counts
+        pid = viewer.server_pid
+    assert not psutil.pid_exists(pid)
 
 
 def test_no_meshcat_server_left_running(run):
