@@ -127,6 +127,7 @@ def test_html_animation_matches_pinocchio(model, tmp_path):
     and the COM where the result says."""
     r = fake_result(model, t_final=0.5)
     r.cop[20] = np.nan  # undefined centre of pressure (no upward floor reaction)
+    r.cop[21] = 69.5  # far beyond the floor (vertical reaction near zero)
     path = to_html(r, model, tmp_path / "run.html")
     page = path.read_text()
     anim, options = page_animation(page)
@@ -159,8 +160,9 @@ def test_html_animation_matches_pinocchio(model, tmp_path):
         np.testing.assert_allclose(anim["/meshcat/overlays/grf"][".position"][1][i],
                                    [r.cop[i], L.overlay_y, 0.0], atol=1e-12)
     visible = anim["/meshcat/overlays/cop"][".visible"][1]
-    assert visible == [i != 20 for i in range(n)]
-    np.testing.assert_allclose(anim["/meshcat/overlays/grf"][".position"][1][20], [0.0, L.overlay_y, 0.0])
+    assert visible == [i not in (20, 21) for i in range(n)]
+    for i in (20, 21):  # drawn at O, the ankle
+        np.testing.assert_allclose(anim["/meshcat/overlays/grf"][".position"][1][i], [0.0, L.overlay_y, 0.0])
     assert "<title>balance-pin: thesis-case2 · stabilized</title>" in page
 
 

@@ -117,6 +117,11 @@ class SceneLayout:
         return (-0.5 * self.stance_width, 0.5 * self.stance_width)
 
     @property
+    def floor_half_width(self):
+        """Half the floor's extent along x: one body height, m."""
+        return self.body_height
+
+    @property
     def com_radius(self):
         return 0.03 * self.body_height
 
@@ -167,8 +172,10 @@ def overlay_poses(layout, com, grf, cop):
     grf : array_like, shape (2,)
         Floor reaction on the body at O (x, z), N.
     cop : float
-        Centre of pressure on the floor, x in m; NaN where it is undefined (no
-        upward vertical reaction): the marker is then hidden and the arrow drawn at O.
+        Centre of pressure on the floor, x in m; NaN where it is undefined (no upward
+        vertical reaction). When undefined or beyond the floor (|cop| > floor_half_width,
+        as when the vertical reaction nears zero) the marker is hidden and the arrow is
+        drawn at O: the floor force at O plus the ankle moment is the same load.
 
     Returns
     -------
@@ -184,7 +191,7 @@ def overlay_poses(layout, com, grf, cop):
         raise ShapeError(f"com and grf: expected shape (2,), found {com.shape} and {grf.shape}")
     y = layout.overlay_y
     cop = float(cop)
-    cop_visible = bool(np.isfinite(cop))
+    cop_visible = bool(np.isfinite(cop) and abs(cop) <= layout.floor_half_width)
     if not cop_visible:
         cop = 0.0
     length = max(float(np.hypot(*grf)) * layout.force_scale, 1e-6)

@@ -132,7 +132,7 @@ class Viewer:
         H = L.body_height
         floor_t = 0.01 * H
         env = self.vis["environment"]
-        env["floor"].set_object(mg.Box([2.0 * H, 1.2 * H, floor_t]), self._material("floor"))
+        env["floor"].set_object(mg.Box([2.0 * L.floor_half_width, 1.2 * H, floor_t]), self._material("floor"))
         env["floor"].set_transform(tf.translation_matrix([0.0, 0.0, -0.5 * floor_t]))
         x0, x1 = L.base_of_support
         bos_t = 0.005 * H
