@@ -17,7 +17,7 @@ $(BIN)/balance-pin: pyproject.toml
 venv: $(BIN)/balance-pin
 
 demo: venv
-	$(BIN)/balance-pin linearize --model thesis-case2
+	$(BIN)/balance-pin reproduce --out $(OUT) --force
 
 test: venv
 	$(BIN)/python -m pytest -q

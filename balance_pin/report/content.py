@@ -89,9 +89,10 @@ def figure_jobs(rep):
                       "linearization on each hip-spring plant", diag)))
     changes = relative_changes(rep.sensitivity)
     for ref in _references(rep):
+        labelled = {f"{p} ({PARAMETERS[p][0]})": ch for p, ch in changes[ref].items()}
         jobs.append((_tornado_name(ref), "tornado_figure",
                      (f"±10 % sensitivity, {ref} (nonlinear run from (θ1, θ2) = {SENSITIVITY_X0} rad)",
-                      changes[ref], _TORNADO_OUTPUTS)))
+                      labelled, _TORNADO_OUTPUTS)))
     return jobs
 
 
@@ -304,7 +305,10 @@ def _scenarios(doc, rep):
             doc.p(f"A {TORQUE_DISTURBANCE['amplitude']:g} N·m step on the input τ from t = "
                   f"{TORQUE_DISTURBANCE['start']:g} s (Annex A1's `ampiezza_dist`, `t_dist`; the "
                   "Simulink block is lost, a Step block is assumed). A proportional LQR cannot "
-                  "return to upright under a constant torque: it settles at an offset.")
+                  "return to upright under a constant torque: it settles at an offset, "
+                  + "; ".join(f"{r.spec.label} (θ1, θ2) = ({r.x[-1, 0]:.4f}, {r.x[-1, 1]:.4f}) rad at "
+                              f"{r.t[-1]:g} s" for r in rep.runs_of(sc.id) if r.available and r.t is not None)
+                  + " — outside the 0.01 rad band, hence 'not settled'.")
         if not _runnable(sc):
             doc.p(f"**Not run:** the controller `{sc.controller}` is not in this version of "
                   f"balance-pin (available: {', '.join(CONTROLLERS)}); it belongs to the "
@@ -423,8 +427,7 @@ def _diag_spring(doc, rep):
             abs_ok = b.settling_time > a.settling_time
             rel_ok = b.settling_time_rel > a.settling_time_rel
             order = f"{'yes' if abs_ok else 'no'} / {'yes' if rel_ok else 'no'}"
-            if rel_ok or abs_ok:
-                ordered.append((model, variant))
+            ordered.append((model, variant, abs_ok, rel_ok))
         rows.append([model, variant] + cells + [f"{matched} of {total}", order])
         if total and matched == total:
             consistent.append((model, variant))
@@ -443,13 +446,13 @@ def _diag_spring(doc, rep):
 def _spring_conclusion(consistent, ordered, base_peak=None):
     """Which annex the §5.2 nonlinear figures came from, from the consistent variants.
 
+    ``ordered``: (model, variant, 5.24 later by |θ| < 0.01 rad, later by the 2 % band) per variant;
     ``base_peak``: peak θ2 (rad) of the base thesis-case2 nonlinear run from (0.1, 0.01).
     """
     forms = {v for _, v in consistent}
     sim2 = "Simulink sign, K = 2" in forms
     th_any = any(v.startswith("Maple/Matlab") for v in forms)
     phys2 = "physical spring, K = 2" in forms
-    k27 = any(v.endswith("K = 2.7") for v in forms)
     out = []
     if sim2 and not th_any:
         out.append("The plant the thesis's equations state (the Maple/Matlab sign, on which the LQR "
@@ -464,14 +467,23 @@ def _spring_conclusion(consistent, ordered, base_peak=None):
         if phys2:
             out.append("A physical hip spring, which has the Simulink sign on θ1 and adds the reaction "
                        "on θ2, fails from (0.1, 0.01) rad as well.")
-    if sim2 and not k27:
-        out.append("With Annex B1's K = 2.7 no plant variant matches every claim (see the table), so "
-                   "the figures were made with K = 2.0, the value of Table 5.8.")
-    sim_order = [(m, v) for m, v in ordered if v.startswith("Simulink")]
-    th_order = [(m, v) for m, v in ordered if v.startswith("Maple/Matlab")]
-    if sim_order and not th_order:
-        out.append("The claim that 5.24 now settles later than 5.23 also holds only for the Simulink "
-                   "plant (with the 2 % definition; see the last column).")
+    sim27 = "Simulink sign, K = 2.7" in forms
+    if sim2 and not sim27:
+        out.append("With Annex B1's K = 2.7 the Simulink plant no longer matches every claim (see the "
+                   "table), so the Simulink runs behind the figures used K = 2.0, the value of Table 5.8.")
+    def kinds(flag):
+        return sorted({v.split(",")[0] for _, v, a, r in ordered if (a, r)[flag]})
+
+    rel, abs_ = kinds(1), kinds(0)
+    if ordered:
+        txt = "The claim that 5.24 now settles later than 5.23 holds "
+        txt += (f"with the 2 % definition for the {' and '.join(rel)} plants" if rel else
+                "with the 2 % definition for no plant")
+        txt += (f", with |θ| < 0.01 rad for the {' and '.join(abs_)} plants" if abs_ else
+                ", with |θ| < 0.01 rad for none")
+        txt += ("; never for the Maple/Matlab sign." if not any(k.startswith("Maple") for k in rel + abs_)
+                else ".")
+        out.append(txt)
     return " ".join(out)
 
 
@@ -732,7 +744,9 @@ def _sensitivity(doc, rep):
 
 
 def _pct(x):
-    return "—" if x is None or not np.isfinite(x) else f"{x:+.2f} %"
+    if x is None or not np.isfinite(x):
+        return "—"
+    return f"{x:+.1e} %" if 0 < abs(x) < 0.01 else f"{x:+.2f} %"
 
 
 # ---------------------------------------------------------------------------------------

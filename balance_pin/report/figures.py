@@ -127,7 +127,7 @@ def tornado_figure(title, changes, outputs):
     """
     plt = _plt()
     n = len(outputs)
-    fig, axes = plt.subplots(1, n, figsize=(3.6 * n, 4.6), sharey=False)
+    fig, axes = plt.subplots(1, n, figsize=(4.6 * n, 4.8), sharey=False)
     axes = np.atleast_1d(axes)
     for ax, (key, label) in zip(axes, outputs):
         rows = [(p, *changes[p][key]) for p in changes]
@@ -137,7 +137,7 @@ def tornado_figure(title, changes, outputs):
         hi = np.array([r[2] for r in rows], float)
         ax.barh(y, np.nan_to_num(lo), color="#4c72b0", label="−10 %")
         ax.barh(y, np.nan_to_num(hi), color="#dd8452", alpha=0.8, label="+10 %")
-        ax.set_yticks(y, [r[0] for r in rows], fontsize=8)
+        ax.set_yticks(y, [r[0] for r in rows], fontsize=7)
         ax.axvline(0, color="k", lw=0.6)
         ax.set_xlabel("change (%)")
         ax.set_title(label, fontsize=9)
