@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-STABILIZED, FELL, DIVERGED, NOT_SETTLED = 0, 1, 2, 3
+RECOVERED, FELL, DIVERGED, NOT_SETTLED = 0, 1, 2, 3
 
 
 @njit(cache=True, inline="always")
@@ -138,7 +138,7 @@ def closed_loop_rk4(x0, p, S, K, D, Kfb, x_eq, u_eq, lim, dt, n_steps, hold, fal
         if code == NOT_SETTLED:
             if (abs(q1) < settle_angle and abs(q1 + q2) < settle_angle
                     and abs(v1) < settle_rate and abs(v1 + v2) < settle_rate):
-                code = STABILIZED
+                code = RECOVERED
         out_x[i, 0] = q1
         out_x[i, 1] = q2
         out_x[i, 2] = v1

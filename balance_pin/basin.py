@@ -2,9 +2,11 @@
 
 Initial states are ABSOLUTE angles (θ1, θ2) (rad, from the upward vertical) on a
 square grid, with zero initial velocity. A run counts as recovered when it never
-passes the fall limit (|θ1| or |θ2| > fall_limit) and ends, at t_final, with
+reaches the fall limit (|θ1| or |θ2| >= fall_limit) and ends, at t_final, with
 |θ1|, |θ2| < 0.01 rad and |θ̇1|, |θ̇2| < 0.05 rad/s. Every run is fixed-step RK4
-(default 1 ms).
+(default 1 ms). Labels: 'recovered', 'fell', 'diverged' (non-finite state) and
+'not settled' (neither). This is the final-state criterion of the issue, not
+``simulate``'s 'stabilized' (a settling band held for ``settle_hold``).
 
 Linear state feedback (the 'lqr' controller, 'none', any
 :class:`~balance_pin.batch.LinearFeedback`) runs through the batch engine
@@ -34,10 +36,10 @@ SETTLE_ANGLE = 0.01
 #: ... and final |θ̇_i| below this (rad/s).
 SETTLE_RATE = 0.05
 #: Map colours by outcome.
-LABEL_COLORS = {"stabilized": "#4daf4a", "fell": "#e41a1c", "diverged": "#222222",
+LABEL_COLORS = {"recovered": "#4daf4a", "fell": "#e41a1c", "diverged": "#222222",
                 "not settled": "#ffbf00"}
-#: How the map names 'stabilized'.
-RECOVERED = "stabilized"
+#: The label of a run that recovered.
+RECOVERED = "recovered"
 
 
 def classify(outcome, x_final, settle_angle=SETTLE_ANGLE, settle_rate=SETTLE_RATE):
@@ -53,7 +55,7 @@ def classify(outcome, x_final, settle_angle=SETTLE_ANGLE, settle_rate=SETTLE_RAT
     Returns
     -------
     str
-        'stabilized' (recovered), 'fell', 'diverged' or 'not settled'.
+        'recovered', 'fell', 'diverged' or 'not settled'.
     """
     if outcome in ("fell", "diverged"):
         return outcome
@@ -73,7 +75,7 @@ class BasinMap:
         Grid axes, ABSOLUTE initial angles (rad).
     labels : ndarray of str, shape (grid, grid)
         Outcome of the run from (theta1[i], theta2[j]) at ``labels[i, j]``:
-        'stabilized' (recovered), 'fell', 'diverged' or 'not settled'.
+        'recovered', 'fell', 'diverged' or 'not settled'.
     event_time : ndarray, shape (grid, grid)
         Time of the fall/divergence (s), NaN otherwise.
     wall_time_s : float
@@ -155,7 +157,7 @@ class BasinMap:
         extent = (self.theta1[0] - step, self.theta1[-1] + step, self.theta2[0] - step, self.theta2[-1] + step)
         ax.imshow(codes.T, origin="lower", extent=extent, interpolation="nearest", vmin=-0.5,
                   vmax=len(OUTCOMES) - 0.5, cmap=ListedColormap([LABEL_COLORS[n] for n in OUTCOMES]))
-        handles = [Patch(color=LABEL_COLORS[n], label=("recovered" if n == RECOVERED else n))
+        handles = [Patch(color=LABEL_COLORS[n], label=n)
                    for n in OUTCOMES if np.any(self.labels == n)]
         if self.lqr_recovered is not None and self.lqr_recovered.any() and not self.lqr_recovered.all():
             ax.contour(self.theta1, self.theta2, self.lqr_recovered.T.astype(float), levels=[0.5],
@@ -238,7 +240,7 @@ def _point_by_point(model, controller, controller_spec, x0s, sim_kw, workers, ex
     return [r for chunk in done for r in chunk]
 
 
-def basin_map(model, controller="lqr", grid=101, range_=0.6, t_final=5.0, torque_limit=None, *,
+def basin_map(model, controller_name="lqr", grid=101, range_=0.6, t_final=5.0, torque_limit=None, *,
               dt=1e-3, control_mode="continuous", control_rate=None, fall_limit=math.pi / 2,
               controller_options=None, compare_lqr=True, workers=None, executor=None, progress=False):
     """Map which initial leans (θ1, θ2) the closed loop recovers from.
@@ -246,7 +248,7 @@ def basin_map(model, controller="lqr", grid=101, range_=0.6, t_final=5.0, torque
     Parameters
     ----------
     model : BalanceModel
-    controller : str or callable
+    controller_name : str or callable
         A registered controller name ('lqr', 'energy-lqr', 'mpc', ...) or a
         controller ``u = c(t, x_abs)`` (a :class:`~balance_pin.control.Controller`).
     grid : int
@@ -288,6 +290,7 @@ def basin_map(model, controller="lqr", grid=101, range_=0.6, t_final=5.0, torque
     check_range("t_final", t_final, dt, 1e5, unit="s")
     if fall_limit is not None and range_ >= fall_limit:
         raise ParameterError(f"range must be below fall_limit = {fall_limit:g} rad, got {range_:g} rad")
+    controller = controller_name
     ctrl, name = _resolve_controller(controller, model, controller_options)
     T1, T2 = np.meshgrid(axis, axis, indexing="ij")
     x0s = np.column_stack([T1.ravel(), T2.ravel(), np.zeros(T1.size), np.zeros(T1.size)])
@@ -334,7 +337,7 @@ def basin_map(model, controller="lqr", grid=101, range_=0.6, t_final=5.0, torque
             if lqr_ctrl is not None:
                 ref = simulate_batch(model, x0s, lqr_ctrl, t_final, settle_angle=SETTLE_ANGLE,
                                      settle_rate=SETTLE_RATE, dynamics=dyn, **common)
-                lqr_region = ref.stabilized.reshape(T1.shape)
+                lqr_region = ref.recovered.reshape(T1.shape)
     return BasinMap(theta1=axis, theta2=axis.copy(), labels=labels.reshape(T1.shape),
                     event_time=np.asarray(event, float).reshape(T1.shape), wall_time_s=wall,
                     lqr_recovered=lqr_region, info=info)

@@ -41,8 +41,10 @@ __all__ = ["ChainParameters", "identify", "BatchDynamics", "BatchResult", "OUTCO
            "linear_feedback", "LinearFeedback", "simulate_batch"]
 
 #: Outcome codes of a batch run (index = code).
-OUTCOMES = ("stabilized", "fell", "diverged", "not settled")
-STABILIZED, FELL, DIVERGED, NOT_SETTLED = range(4)
+#: 'recovered': did not fall or diverge and ended inside the settle thresholds (the
+#: basin-map criterion; ``simulate``'s 'stabilized' uses a settling band instead).
+OUTCOMES = ("recovered", "fell", "diverged", "not settled")
+RECOVERED, FELL, DIVERGED, NOT_SETTLED = range(4)
 
 #: Acceptance of the identified parameters: |q̈_batch - q̈_aba| <= IDENTIFY_TOL (1 + |q̈_aba|).
 IDENTIFY_TOL = 1e-9
@@ -342,9 +344,9 @@ class BatchResult:
         return np.array(OUTCOMES, dtype=object)[self.outcome]
 
     @property
-    def stabilized(self):
+    def recovered(self):
         """Boolean mask, shape (N,)."""
-        return self.outcome == STABILIZED
+        return self.outcome == RECOVERED
 
 
 def _limits(torque_limit, nu):
@@ -400,7 +402,7 @@ def simulate_batch(model, x0, controller, t_final=5.0, *, dt=1e-3, torque_limit=
         A run falls when |θ1| or |θ2| reaches it at the end of a step (rad); it
         stops there (as :func:`balance_pin.simulate.simulate`). None: never.
     settle_angle, settle_rate : float
-        A run that did not fall counts as stabilized when its final |θ_i| < settle_angle
+        A run that did not fall counts as recovered when its final |θ_i| < settle_angle
         (rad) and |θ̇_i| < settle_rate (rad/s); otherwise 'not settled'.
     diverge_rate : float
         A run diverges (and stops) if its state is not finite or an angular rate
@@ -545,6 +547,6 @@ def _closed_loop_pool(dyn, x_rel, K, x_eq, u_eq, lim, dt, n_steps, hold, fall_li
     out_x[:] = x
     xa = x[active] @ coords.P.T
     ok = np.all(np.abs(xa[:, :2]) < settle_angle, axis=1) & np.all(np.abs(xa[:, 2:]) < settle_rate, axis=1)
-    code[active[ok]] = STABILIZED
+    code[active[ok]] = RECOVERED
     if bar is not None:
         bar.update(N - done_before)

@@ -141,7 +141,7 @@ def run_scenario(scenario):
     nan = math.nan
     return {
         "outcome": r.outcome,
-        "recovered": classify(r.outcome, r.x[-1]) == "stabilized",
+        "recovered": classify(r.outcome, r.x[-1]) == "recovered",
         "settling_time": nan if r.settling_time is None else float(r.settling_time),
         "event_time": nan if r.event_time is None else float(r.event_time),
         "peak_theta1": float(r.peaks["theta1"]),

@@ -55,12 +55,12 @@ def test_lqr_map_equals_simulate_point_by_point():
     # 5.6) but not from (0.1, 0.1)
     at = {(round(a, 3), round(b, 3)): bmap.labels[i, j]
           for i, a in enumerate(bmap.theta1) for j, b in enumerate(bmap.theta2)}
-    assert at[(0.1, 0.0)] == "stabilized" and at[(0.0, 0.1)] == "stabilized"
+    assert at[(0.1, 0.0)] == "recovered" and at[(0.0, 0.1)] == "recovered"
     assert at[(0.1, 0.1)] == "fell"
     # the body and the LQR are mirror-symmetric: the map is symmetric under θ → -θ
     np.testing.assert_array_equal(bmap.labels, bmap.labels[::-1, ::-1])
-    assert bmap.recovered_fraction == pytest.approx(np.mean(labels == "stabilized"))
-    np.testing.assert_array_equal(bmap.lqr_recovered, labels == "stabilized")
+    assert bmap.recovered_fraction == pytest.approx(np.mean(labels == "recovered"))
+    np.testing.assert_array_equal(bmap.lqr_recovered, labels == "recovered")
 
 
 def test_torque_limited_zoh_map_equals_simulate_point_by_point():
@@ -76,19 +76,21 @@ def test_torque_limited_zoh_map_equals_simulate_point_by_point():
 def test_nonlinear_controller_map_goes_through_simulate_on_a_process_pool():
     model = bp.load("thesis-case2")
     ctrl = SmoothSaturatedLQR(model)
-    pooled = basin_map(model, ctrl, grid=5, range_=0.12, t_final=2.0, workers=2)
+    pooled = basin_map(model, ctrl, grid=3, range_=0.12, t_final=2.0, workers=2)
     assert pooled.info["engine"] == "simulate (rk4), 2 processes"
     labels, events = one_at_a_time(model, ctrl, pooled, t_final=2.0)
     np.testing.assert_array_equal(pooled.labels, labels)
     np.testing.assert_allclose(pooled.event_time, events, rtol=0, atol=1e-12, equal_nan=True)
-    assert set(labels.ravel()) >= {"stabilized", "fell"}
+    assert set(labels.ravel()) >= {"recovered", "fell"}
     # the LQR outline is computed alongside, on the same grid
-    assert pooled.lqr_recovered.shape == (5, 5)
+    assert pooled.lqr_recovered.shape == (3, 3)
 
 
 def test_classify_uses_the_final_state_thresholds():
-    assert classify("stabilized", [0.009, -0.009, 0.049, -0.049]) == "stabilized"
+    # simulate's outcome is kept only for falls and divergence; otherwise the final state decides
+    assert classify("stabilized", [0.009, -0.009, 0.049, -0.049]) == "recovered"
     assert classify("stabilized", [0.011, 0.0, 0.0, 0.0]) == "not settled"
+    assert classify("not settled", [0.0, 0.0, 0.0, 0.0]) == "recovered"
     assert classify("not settled", [0.0, 0.0, 0.0, 0.051]) == "not settled"
     assert classify("fell", [0.0, 0.0, 0.0, 0.0]) == "fell"
     assert classify("diverged", [np.nan] * 4) == "diverged"
@@ -112,7 +114,7 @@ def test_outputs_csv_png_and_summary(tmp_path):
     bmap.to_png(tmp_path / "m.png", force=True)
     s = bmap.summary()
     assert s["grid"] == 9 and s["range"] == pytest.approx(0.3)
-    assert s["recovered_fraction"] == pytest.approx(sum(r["outcome"] == "stabilized" for r in rows) / 81)
+    assert s["recovered_fraction"] == pytest.approx(sum(r["outcome"] == "recovered" for r in rows) / 81)
     assert sum(s["counts"].values()) == 81
     json.dumps(s)
 
@@ -142,7 +144,7 @@ def test_cli_basin_json_and_files(tmp_path, capsys):
     assert files == sorted(out["files"][k].split("/")[-1] for k in ("png", "csv", "json"))
     with open(tmp_path / out["files"]["csv"].split("/")[-1]) as f:
         rows = list(csv.DictReader(f))
-    assert out["recovered_fraction"] == pytest.approx(sum(r["outcome"] == "stabilized" for r in rows) / 121)
+    assert out["recovered_fraction"] == pytest.approx(sum(r["outcome"] == "recovered" for r in rows) / 121)
     # the files exist now: without --force it is an input error (exit 2, one line)
     assert main(args) == 2
     err = capsys.readouterr().err

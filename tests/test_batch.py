@@ -121,7 +121,7 @@ def reference_rk4(model, x0, K, t_final, dt, limit=math.inf, hold=0, fall_limit=
             return x + s * (x_new - x), "fell", k + 1, (k + s) * dt
         x = x_new
     ok = np.all(np.abs(x[:2]) < 0.01) and np.all(np.abs(x[2:]) < 0.05)
-    return x, "stabilized" if ok else "not settled", n, math.nan
+    return x, "recovered" if ok else "not settled", n, math.nan
 
 
 X0 = np.array([[0.05, 0.0, 0, 0], [0.0, 0.1, 0, 0], [0.1, 0.1, 0, 0], [-0.3, 0.2, 0, 0],
@@ -150,7 +150,7 @@ def test_closed_loop_equals_one_run_at_a_time_rk4_on_aba(case):
         np.testing.assert_allclose(res.x_final[i], x_ref, rtol=0, atol=1e-8)
         np.testing.assert_allclose(res.event_time[i], t_event, rtol=0, atol=1e-12)
     # runs that recover and runs that do not are both compared
-    assert "stabilized" in set(res.labels) and len(set(res.labels)) >= 2
+    assert "recovered" in set(res.labels) and len(set(res.labels)) >= 2
 
 
 def test_fallback_closed_loop_equals_fast_path():
@@ -171,7 +171,7 @@ def test_runs_that_fall_stop_at_the_fall():
     model = bp.load("thesis-case2")
     ctrl = make_controller("lqr", model)
     res = batch.simulate_batch(model, [[0.5, 0.5, 0, 0], [0.01, 0.0, 0, 0]], ctrl, t_final=5.0)
-    assert list(res.labels) == ["fell", "stabilized"]
+    assert list(res.labels) == ["fell", "recovered"]
     assert res.steps[0] < 5000 and res.steps[1] == 5000
     # the run ends on the fall limit, inside its last step
     assert np.max(np.abs(res.x_final[0, :2])) == pytest.approx(math.pi / 2, abs=1e-12)

@@ -41,7 +41,7 @@ def test_local_table_equals_running_each_scenario_directly(local_table):
         r = simulate(model, make_controller("lqr", model), x0=(row["theta1"], 0, 0, 0), t_final=2.0,
                      integrator="rk4", torque_limit=lim)
         assert row["outcome"] == r.outcome
-        assert row["recovered"] == (classify(r.outcome, r.x[-1]) == "stabilized")
+        assert row["recovered"] == (classify(r.outcome, r.x[-1]) == "recovered")
         assert row["peak_theta2"] == r.peaks["theta2"]
         assert row["peak_u"] == max(r.peaks["u"])
     # the torque limit binds: the limited runs peak at exactly the limit
@@ -82,7 +82,7 @@ def test_basin_scenario_reports_the_maps_recovered_fraction():
     for row in rows:
         ref = basin_map(model, "lqr", grid=9, range_=0.2, t_final=4.0, torque_limit=row["torque_limit"])
         assert row["recovered_fraction"] == ref.recovered_fraction
-        assert row["n_stabilized"] + row["n_fell"] + row["n_diverged"] + row["n_not_settled"] == 81
+        assert row["n_recovered"] + row["n_fell"] + row["n_diverged"] + row["n_not_settled"] == 81
     # a 100 N·m actuator recovers from fewer leans than an unlimited one
     assert rows[0]["recovered_fraction"] < rows[1]["recovered_fraction"]
 

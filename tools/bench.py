@@ -61,7 +61,7 @@ def aba_rk4_run(model, K, x0):
         if np.any(np.abs(x[:2]) >= FALL):
             return "fell"
     ok = np.all(np.abs(x[:2]) < 0.01) and np.all(np.abs(x[2:]) < 0.05)
-    return "stabilized" if ok else "not settled"
+    return "recovered" if ok else "not settled"
 
 
 def solve_ivp_run(model, K, x0):
@@ -81,7 +81,7 @@ def solve_ivp_run(model, K, x0):
         return "fell"
     x = sol.y[:, -1]
     ok = np.all(np.abs(x[:2]) < 0.01) and np.all(np.abs(x[2:]) < 0.05)
-    return "stabilized" if ok else "not settled"
+    return "recovered" if ok else "not settled"
 
 
 def simulate_run(model, ctrl, x0):

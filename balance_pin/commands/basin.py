@@ -92,7 +92,7 @@ def run(args):
     print(f"grid {bmap.grid} x {bmap.grid}, θ1, θ2 in [-{bmap.range:g}, {bmap.range:g}] rad, "
           f"{args.t_final:g} s, RK4 dt = {args.dt:g} s, torque limit: "
           f"{'none' if limit is None else str(limit) + ' N·m'}")
-    print(f"recovered {100 * bmap.recovered_fraction:.2f} %  (stabilized {c['stabilized']}, fell {c['fell']}, "
+    print(f"recovered {100 * bmap.recovered_fraction:.2f} %  (recovered {c['recovered']}, fell {c['fell']}, "
           f"diverged {c['diverged']}, not settled {c['not settled']})  in {bmap.wall_time_s:.2f} s")
     if "lqr_recovered_fraction" in summary:
         print(f"LQR with the same limits: {100 * summary['lqr_recovered_fraction']:.2f} %")
