@@ -13,9 +13,10 @@ Definitions used by every result:
 
 - fell: |θ1| or |θ2| reached ``fall_limit`` (default π/2 rad); the run stops there
   (``event_time``).
-- diverged: the state or its derivative became non-finite, or the integrator
-  could not continue; the run stops and says so (it never raises from inside the
-  integrator).
+- diverged: the state or its derivative became non-finite, an angular rate
+  exceeded ``max_rate`` (default 1e4 rad/s, far beyond any body motion: a
+  blow-up), or the integrator could not continue; the run stops and says so (it
+  never raises from inside the integrator).
 - settling time: the last sample time at which |θ1| ≥ ``settle_tol`` or
   |θ2| ≥ ``settle_tol`` (default 0.01 rad); 0.0 if that never happens. Resolution
   is ``sample_dt``.
@@ -118,7 +119,7 @@ def _sample_times(t_final, sample_dt):
 
 
 def _check_inputs(model, x0, t_final, integrator, method, dt, rtol, atol, sample_dt, torque_limit,
-                  control_mode, control_rate, fall_limit, settle_tol, settle_hold):
+                  control_mode, control_rate, fall_limit, settle_tol, settle_hold, max_rate):
     x0 = check_vector("x0", x0, 4, unit="rad, rad/s")
     t_final = check_range("t_final", t_final, 1e-6, 1e5, unit="s")
     check_choice("integrator", integrator, INTEGRATORS)
@@ -143,17 +144,20 @@ def _check_inputs(model, x0, t_final, integrator, method, dt, rtol, atol, sample
         fall_limit = check_range("fall_limit", fall_limit, 1e-6, 1e3, unit="rad")
     settle_tol = check_range("settle_tol", settle_tol, 1e-12, 10.0, unit="rad")
     settle_hold = check_range("settle_hold", settle_hold, 0.0, t_final, unit="s")
+    max_rate = check_range("max_rate", max_rate, 1e-3, 1e12, unit="rad/s")
+    if np.any(np.abs(x0[2:]) >= max_rate):
+        raise ParameterError(f"x0 rates {x0[2:].tolist()} rad/s must be below max_rate = {max_rate:g} rad/s")
     if np.any(np.abs(x0[:2]) >= fall_limit):
         raise ParameterError(f"x0 angles {x0[:2].tolist()} rad must be inside fall_limit = {fall_limit:g} rad")
     return (x0, t_final, dt, rtol, atol, sample_dt, torque_limit, control_rate, fall_limit,
-            settle_tol, settle_hold)
+            settle_tol, settle_hold, max_rate)
 
 
 def simulate(model, controller=None, x0=(0.1, 0.0, 0.0, 0.0), t_final=10.0, *, linear=False,
              integrator="adaptive", method="DOP853", dt=1e-3, rtol=1e-9, atol=1e-11, sample_dt=0.01,
              torque_pulses=(), pushes=(), torque_limit=None, control_mode="continuous",
              control_rate=None, fall_limit=math.pi / 2, settle_tol=0.01, settle_hold=1.0,
-             mu=DEFAULT_MU, stance_width=None):
+             max_rate=1e4, mu=DEFAULT_MU, stance_width=None):
     """Simulate the closed loop from x0 for t_final seconds.
 
     Parameters
@@ -198,6 +202,8 @@ def simulate(model, controller=None, x0=(0.1, 0.0, 0.0, 0.0), t_final=10.0, *, l
         rad, the band of the settling time.
     settle_hold : float
         s the angles must stay in the band before t_final to count as stabilized.
+    max_rate : float
+        rad/s; a run whose |θ̇1| or |θ̇2| reaches it stops as 'diverged'.
     mu : float
         Friction coefficient of the feasibility check.
     stance_width : float, optional
@@ -220,9 +226,9 @@ def simulate(model, controller=None, x0=(0.1, 0.0, 0.0, 0.0), t_final=10.0, *, l
     'stabilized'
     """
     (x0, t_final, dt, rtol, atol, sample_dt, torque_limit, control_rate, fall_limit, settle_tol,
-     settle_hold) = _check_inputs(model, x0, t_final, integrator, method, dt, rtol, atol, sample_dt,
-                                  torque_limit, control_mode, control_rate, fall_limit, settle_tol,
-                                  settle_hold)
+     settle_hold, max_rate) = _check_inputs(model, x0, t_final, integrator, method, dt, rtol, atol,
+                                            sample_dt, torque_limit, control_mode, control_rate,
+                                            fall_limit, settle_tol, settle_hold, max_rate)
     if controller is None:
         controller = ZeroController(model.nu)
     if not callable(controller):
@@ -268,7 +274,7 @@ def simulate(model, controller=None, x0=(0.1, 0.0, 0.0, 0.0), t_final=10.0, *, l
     with np.errstate(all="ignore"):
         t_out, x_out, u_out, outcome, event_time, message = run(
             rhs, x0, edges, samples, control_times, control_mode, control, state, fall_limit,
-            nonfinite, method=method, rtol=rtol, atol=atol, dt=dt)
+            max_rate, nonfinite, method=method, rtol=rtol, atol=atol, dt=dt)
 
         t_arr = np.asarray(t_out, float)
         x_arr = np.asarray(x_out, float).reshape(-1, 4)
@@ -289,28 +295,39 @@ def simulate(model, controller=None, x0=(0.1, 0.0, 0.0, 0.0), t_final=10.0, *, l
         "control_mode": control_mode, "control_rate": control_rate,
         "controller": getattr(controller, "name", type(controller).__name__),
         "fall_limit": fall_limit, "settle_tol": settle_tol, "settle_hold": settle_hold,
+        "max_rate": max_rate,
         "model_options": model.options(), **dist.describe(),
     }
     return result
 
 
-def _fall_events(fall_limit):
-    if not math.isfinite(fall_limit):
-        return []
+def _stop_events(fall_limit, max_rate):
+    """Terminal events: |θ1|, |θ2| reach fall_limit (indices 0, 1); |θ̇1|, |θ̇2| reach max_rate (2, 3)."""
     events = []
-    for i in (0, 1):
-        def ev(t, x, i=i):
-            return fall_limit - abs(x[i])
+    for i in (0, 1, 2, 3):
+        limit = fall_limit if i < 2 else max_rate
+        if not math.isfinite(limit):
+            continue
+
+        def ev(t, x, i=i, limit=limit):
+            return limit - abs(x[i])
         ev.terminal = True
         ev.direction = -1
+        ev.index = i
         events.append(ev)
     return events
 
 
+def _stop_message(i, limit, t):
+    name = ("theta1", "theta2", "dtheta1", "dtheta2")[i]
+    unit = "rad" if i < 2 else "rad/s"
+    return f"|{name}| reached {limit:g} {unit} at t = {t:g} s"
+
+
 def _run_adaptive(rhs, x0, edges, samples, control_times, control_mode, control, state, fall_limit,
-                  nonfinite, *, method, rtol, atol, dt):
+                  max_rate, nonfinite, *, method, rtol, atol, dt):
     t_out, x_out, u_out = [], [], []
-    events = _fall_events(fall_limit)
+    events = _stop_events(fall_limit, max_rate)
     x = x0.copy()
     t_final = edges[-1]
     for ta, tb in zip(edges[:-1], edges[1:]):
@@ -323,23 +340,30 @@ def _run_adaptive(rhs, x0, edges, samples, control_times, control_mode, control,
             return t_out, x_out, u_out, "diverged", float(ta), f"non-finite dynamics at t = {ta:g} s"
         sol = solve_ivp(rhs, (ta, tb), x, method=method, t_eval=t_eval, rtol=rtol, atol=atol,
                         events=events or None)
-        keep = np.array([_contains(in_seg, t) for t in sol.t], dtype=bool)
-        t_out.extend(sol.t[keep])
-        x_out.extend(sol.y.T[keep])
+        ts = np.asarray(sol.t, float)  # a failed run with no output gives empty lists
+        ys = np.asarray(sol.y, float).reshape(4, ts.size)
+        keep = np.array([_contains(in_seg, t) for t in ts], dtype=bool).reshape(ts.size)
+        t_out.extend(ts[keep])
+        x_out.extend(ys.T[keep])
         u_out.extend([state["u_hold"]] * int(keep.sum()))
         if sol.status == 1:
-            hit = [i for i, te in enumerate(sol.t_events) if len(te)]
-            i = hit[0]
-            te = float(sol.t_events[i][0])
+            k = min((j for j, te in enumerate(sol.t_events) if len(te)), key=lambda j: sol.t_events[j][0])
+            te = float(sol.t_events[k][0])
+            i = events[k].index
             t_out.append(te)
-            x_out.append(sol.y_events[i][0])
+            x_out.append(sol.y_events[k][0])
             u_out.append(state["u_hold"])
-            return t_out, x_out, u_out, "fell", te, f"|theta{i + 1}| reached {fall_limit:g} rad at t = {te:g} s"
+            limit = fall_limit if i < 2 else max_rate
+            return t_out, x_out, u_out, ("fell" if i < 2 else "diverged"), te, _stop_message(i, limit, te)
         if sol.status != 0:
-            when = nonfinite.t if nonfinite.t is not None else (float(sol.t[-1]) if sol.t.size else float(ta))
+            if not keep.any() and _contains(in_seg, ta):
+                t_out.append(float(ta))  # keep the last known state
+                x_out.append(x.copy())
+                u_out.append(state["u_hold"])
+            when = nonfinite.t if nonfinite.t is not None else (float(ts[-1]) if ts.size else float(ta))
             why = "non-finite dynamics" if nonfinite.t is not None else "integrator failure"
             return t_out, x_out, u_out, "diverged", when, f"{why} at t = {when:g} s: {sol.message}"
-        x = sol.y[:, -1]
+        x = ys[:, -1]
     return t_out, x_out, u_out, None, None, "reached t_final"
 
 
@@ -352,7 +376,7 @@ def _rk4_step(rhs, t, x, h):
 
 
 def _run_rk4(rhs, x0, edges, samples, control_times, control_mode, control, state, fall_limit,
-             nonfinite, *, method, rtol, atol, dt):
+             max_rate, nonfinite, *, method, rtol, atol, dt):
     t_out, x_out, u_out = [], [], []
     x = x0.copy()
 
@@ -374,16 +398,17 @@ def _run_rk4(rhs, x0, edges, samples, control_times, control_mode, control, stat
             if not np.all(np.isfinite(x_new)):
                 when = nonfinite.t if nonfinite.t is not None else t
                 return t_out, x_out, u_out, "diverged", float(when), f"non-finite dynamics at t = {when:g} s"
-            over = np.abs(x_new[:2]) - fall_limit
+            limits = np.array([fall_limit, fall_limit, max_rate, max_rate])
+            over = np.abs(x_new) - limits
             if np.any(over >= 0):
-                # first crossing inside the step, by linear interpolation of the angles
-                under = fall_limit - np.abs(x[:2])
-                s = min(under[i] / (under[i] + over[i]) for i in (0, 1) if over[i] >= 0)
-                i = int(np.argmax(over))
-                te = t + s * h
-                record(te, x + s * (x_new - x))
-                return t_out, x_out, u_out, "fell", float(te), \
-                    f"|theta{i + 1}| reached {fall_limit:g} rad at t = {te:g} s"
+                # first crossing inside the step, by linear interpolation of the state
+                under = limits - np.abs(x)
+                frac = {i: under[i] / (under[i] + over[i]) for i in range(4) if over[i] >= 0}
+                i = min(frac, key=frac.get)
+                te = t + frac[i] * h
+                record(te, x + frac[i] * (x_new - x))
+                return t_out, x_out, u_out, ("fell" if i < 2 else "diverged"), float(te), \
+                    _stop_message(i, limits[i], te)
             x = x_new
     if _contains(samples, edges[-1]):
         record(edges[-1], x)
