@@ -6,6 +6,7 @@ every keyframe of the body, and the meshcat page decoded as meshcat's JavaScript
 """
 
 import re
+import signal
 import socket
 import subprocess
 import sys
@@ -258,6 +259,30 @@ def test_meshcat_close_raises_attribute_error_and_is_handled(model):
     with pytest.raises(AttributeError):
         v.vis.close()
     v.close()
+    assert not psutil.pid_exists(pid)
+
+
+@pytest.mark.parametrize("sig", ["SIGKILL", "SIGTERM"])
+def test_server_dies_with_a_killed_parent(sig):
+    """No exit hook runs when the process is killed; the server still stops (parent-death signal)."""
+    code = textwrap.dedent("""
+        import time, balance_pin as bp
+        from balance_pin.viewer import Viewer
+        v = Viewer(bp.load("thesis-case2"), quiet=True)
+        print(v.server_pid, flush=True)
+        time.sleep(120)
+    """)
+    parent = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        pid = int(parent.stdout.readline())
+        server = psutil.Process(pid)
+        assert server.ppid() == parent.pid
+        parent.send_signal(getattr(signal, sig))
+        parent.wait(30)
+        server.wait(10)  # raises TimeoutExpired if it outlives its parent
+    finally:
+        parent.kill()
+        parent.wait()
     assert not psutil.pid_exists(pid)
 
 

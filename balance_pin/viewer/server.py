@@ -1,27 +1,84 @@
-"""The meshcat server's lifecycle: start it on a free local port, shut it down when done.
+"""The meshcat server's lifecycle: start it on free local ports, shut it down when done.
 
-``meshcat.Visualizer(zmq_url=None)`` starts ``python -m meshcat.servers.zmqserver`` as a
-subprocess (``window.server_proc``, in its own session); the server itself moves on to
-the next port when one is busy (ZeroMQ from 6000, HTTP from 7000), so a busy port is not
-an error. meshcat 0.3.2's ``Visualizer.close()`` raises ``AttributeError`` (its window
-has no ``close``), so :func:`shutdown` terminates the process itself. Every server
-started here is also shut down at interpreter exit.
+The server is meshcat's own (``python -m meshcat.servers.zmqserver``, as
+``meshcat.Visualizer(zmq_url=None)`` starts it in meshcat 0.3.2), started here so that
+it cannot outlive us:
+
+- it moves on to the next port when one is busy (ZeroMQ from 6000, HTTP from 7000), so
+  a busy port is not an error;
+- :func:`shutdown` terminates it (meshcat 0.3.2's ``Visualizer.close()`` raises
+  ``AttributeError``: its window has no ``close``), and so does an ``atexit`` hook;
+- on Linux it also gets a parent-death signal (``prctl(PR_SET_PDEATHSIG, SIGTERM)``),
+  so it stops even when our process is killed (SIGKILL, a CI timeout's SIGTERM) and
+  no exit hook runs. The signal follows the thread that started it: start viewers from
+  a thread that lives as long as they do (normally the main thread).
 """
 
 from __future__ import annotations
 
 import atexit
 import contextlib
+import ctypes
+import ctypes.util
 import io
+import os
+import signal
 import subprocess
+import sys
+import tempfile
 import threading
 
 from ._meshcat import require_meshcat
 
-__all__ = ["start_visualizer", "shutdown", "running_servers"]
+__all__ = ["start_visualizer", "shutdown", "running_servers", "start_server"]
 
 _lock = threading.Lock()
 _started = []  # meshcat.Visualizer objects whose server this process started
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent():  # runs in the child between fork and exec
+    libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+    libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+
+
+def start_server(timeout=30.0):
+    """Start meshcat's server; returns (process, zmq_url, web_url).
+
+    The server prints ``zmq_url=...`` and ``web_url=...`` once it listens; its
+    diagnostics go to a temporary file, shown if it exits before that.
+    """
+    # as meshcat does: PYTHONPATH names meshcat's folder, robust to sys.path tweaks
+    meshcat_root = os.path.dirname(os.path.dirname(require_meshcat().__file__))
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (meshcat_root, env.get("PYTHONPATH")) if p)
+    errors = tempfile.TemporaryFile()
+    proc = subprocess.Popen(
+        [sys.executable, "-u", "-m", "meshcat.servers.zmqserver"],
+        stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=errors, env=env,
+        start_new_session=True,  # a Ctrl-C meant for us is handled by us, then we stop it
+        preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
+    proc.errors = errors
+    urls = {}
+    timer = threading.Timer(timeout, proc.kill)
+    timer.start()
+    try:
+        for raw in proc.stdout:
+            key, _, value = raw.decode("utf-8").strip().partition("=")
+            if key in ("zmq_url", "web_url"):
+                urls[key] = value
+            if len(urls) == 2:
+                break
+    finally:
+        timer.cancel()
+    if len(urls) != 2:
+        proc.kill()
+        proc.wait()
+        errors.seek(0)
+        detail = errors.read().decode("utf-8", "replace").strip()
+        errors.close()
+        raise RuntimeError(f"the meshcat server did not start (exit code {proc.returncode}): {detail}")
+    return proc, urls["zmq_url"], urls["web_url"]
 
 
 def start_visualizer(zmq_url=None, quiet=True):
@@ -31,7 +88,7 @@ def start_visualizer(zmq_url=None, quiet=True):
     ----------
     zmq_url : str, optional
         Connect to a server already running there (e.g. ``tcp://127.0.0.1:6000``
-        from a ``meshcat-server`` you started); it is not shut down by :func:`shutdown`.
+        from a ``meshcat-server`` you started); it is not stopped by :func:`shutdown`.
         Default: start a new server on free local ports.
     quiet : bool
         Hide meshcat's own "You can open the visualizer..." message.
@@ -39,15 +96,40 @@ def start_visualizer(zmq_url=None, quiet=True):
     Returns
     -------
     meshcat.Visualizer
+        ``vis.window.server_proc`` is the server process (None for ``zmq_url``).
     """
     meshcat = require_meshcat()
-    out = io.StringIO() if quiet else None
-    with contextlib.redirect_stdout(out) if quiet else contextlib.nullcontext():
-        vis = meshcat.Visualizer(zmq_url=zmq_url)
-    if getattr(vis.window, "server_proc", None) is not None:
+    from meshcat.visualizer import ViewerWindow
+
+    proc = None
+    if zmq_url is None:
+        proc, zmq_url, _ = start_server()
+    try:
+        with contextlib.redirect_stdout(io.StringIO()) if quiet else contextlib.nullcontext():
+            window = ViewerWindow(zmq_url=zmq_url, start_server=False, server_args=[])
+    except BaseException:
+        if proc is not None:
+            _stop(proc)
+        raise
+    window.server_proc = proc
+    vis = meshcat.Visualizer(window=window)
+    if proc is not None:
         with _lock:
             _started.append(vis)
     return vis
+
+
+def _stop(proc, timeout=5.0):
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout)
+    for f in (proc.stdout, getattr(proc, "errors", None)):
+        if f is not None and not f.closed:
+            f.close()
 
 
 def shutdown(vis, timeout=5.0):
@@ -65,16 +147,7 @@ def shutdown(vis, timeout=5.0):
         sock.close(linger=0)
     proc = getattr(window, "server_proc", None)
     if proc is not None:
-        if proc.poll() is None:
-            proc.terminate()
-            try:
-                proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(timeout)
-        for pipe in (proc.stdout, proc.stderr):
-            if pipe is not None and not pipe.closed:
-                pipe.close()
+        _stop(proc, timeout)
     with _lock:
         if vis in _started:
             _started.remove(vis)

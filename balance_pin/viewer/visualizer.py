@@ -156,6 +156,15 @@ class Viewer:
             mg.Cylinder(L.arrow_head_length, radiusTop=0.0, radiusBottom=2.5 * L.arrow_radius),
             self._material("grf"))
 
+    def camera_parameters(self, camera="frontal"):
+        """(position (3,) m, vertical field of view in degrees) of the camera in the model
+        frame; it looks at (0, 0, body_height / 2) from a distance that fits 1.3 body heights."""
+        check_choice("camera", camera, tuple(CAMERAS))
+        H = self.layout.body_height
+        distance = 0.65 * H / math.tan(math.radians(FIELD_OF_VIEW_DEG) / 2)
+        d = np.asarray(CAMERAS[camera]) / np.linalg.norm(CAMERAS[camera]) * distance
+        return d + np.array([0.0, 0.0, 0.5 * H]), FIELD_OF_VIEW_DEG
+
     def set_camera(self, camera="frontal"):
         """Point the camera at the standing body from one of :data:`CAMERAS`.
 
@@ -163,22 +172,13 @@ class Viewer:
         down by half the body height to centre the body in the view.
         """
         tf = self._mc.transformations
-        check_choice("camera", camera, tuple(CAMERAS))
-        H = self.layout.body_height
-        self.vis.set_transform(tf.translation_matrix([0.0, 0.0, -0.5 * H]))
-        distance = 0.65 * H / math.tan(math.radians(FIELD_OF_VIEW_DEG) / 2)
-        d = np.asarray(CAMERAS[camera]) / np.linalg.norm(CAMERAS[camera]) * distance
+        position, fov = self.camera_parameters(camera)
+        target = np.array([0.0, 0.0, 0.5 * self.layout.body_height])
+        self.vis.set_transform(tf.translation_matrix(-target))
+        d = position - target
         cam = self.vis["/Cameras/default/rotated/<object>"]
-        cam.set_property("fov", FIELD_OF_VIEW_DEG)
+        cam.set_property("fov", fov)
         cam.set_property("position", [float(d[0]), float(d[2]), float(-d[1])])  # three.js is y-up
-
-    def camera_parameters(self, camera="frontal"):
-        """(position (3,), vertical field of view in degrees) of the camera in the model
-        frame: the camera looks at (0, 0, body_height / 2)."""
-        H = self.layout.body_height
-        distance = 0.65 * H / math.tan(math.radians(FIELD_OF_VIEW_DEG) / 2)
-        d = np.asarray(CAMERAS[camera]) / np.linalg.norm(CAMERAS[camera]) * distance
-        return d + np.array([0.0, 0.0, 0.5 * H]), FIELD_OF_VIEW_DEG
 
     def show_trace(self, com):
         """Draw the centre-of-mass path, ``com`` shape (N, 2) of (x, z) in m."""
