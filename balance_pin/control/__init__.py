@@ -9,5 +9,7 @@ lists the names.
 
 from .base import CONTROLLERS, Controller, ZeroController, make_controller, register
 from .lqr import LQRController
+from .energy import EnergyLQRController, ThesisEnergyController  # registers 'thesis-energy', 'energy-lqr'
+from .mpc import MPCController  # registers 'mpc'
 
 __all__ = ["Controller", "ZeroController", "LQRController", "CONTROLLERS", "make_controller", "register"]

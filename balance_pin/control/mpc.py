@@ -1,0 +1,364 @@
+"""Nonlinear model-predictive control with crocoddyl's box-FDDP on the Pinocchio model.
+
+The optimal control problem is posed on the thesis's ABSOLUTE state
+x = (θ1, θ2, θ̇1, θ̇2) (rad, rad/s), so the controller interface needs no
+conversion and the thesis's weights and the fall limit are plain boxes:
+
+    min  Σ_k dt·½(x_k'Q x_k + u_k'R u_k + w_b·barrier(θ_k)) + ½ x_N'S x_N
+    s.t. x_{k+1} = integrator(x_k, u_k),  |u_k| ≤ torque_limit (box-FDDP)
+
+with S the LQR's Riccati solution (the cost-to-go of the LQR that takes over
+near upright) and the fall limit as a quadratic barrier on |θ1|, |θ2| ≤
+angle_bound (``ResidualModelState`` + ``ActivationModelQuadraticBarrier``).
+
+The dynamics of each node are Pinocchio's: :class:`BalanceDynamics` converts the
+absolute state to Pinocchio's RELATIVE coordinates q = (θ1, θ2 - θ1), calls
+``pin.aba`` and ``pin.computeABADerivatives`` (with the model's actuation S and
+hip elements) and maps accelerations and derivatives back (θ̈ = T q̈).
+
+Why not crocoddyl's ``DifferentialActionModelFreeFwdDynamics``: with the wheels
+installed here (crocoddyl 3.2.1 next to pin 4.1.0) crocoddyl's multibody part
+does not share Pinocchio's binary layout — its forward dynamics silently drop
+gravity (q̈ = M⁻¹(τ - (nle - g))) and ``DataCollectorMultibody(pin.Data)`` fails
+with MemoryError. Only crocoddyl's core (StateVector, costs, activations,
+integrators, solvers) is used; :func:`crocoddyl_multibody_consistent` checks
+the multibody path so the fast C++ path can be adopted once the wheels agree.
+
+Receding horizon: the problem is re-solved every 1/rate s (default 50 Hz),
+warm-started from the previous solution shifted by the elapsed nodes; between
+re-solves (continuous-time feedback) the solver's local policy
+u = u_0 - K_0 (x - x_0) is applied. Near upright (x'Sx ≤ c_in, hysteresis to
+c_out) the LQR takes over (:mod:`.supervisor`). Sampled use with a zero-order
+hold at ``rate`` (``simulate(..., control_mode='zoh', control_rate=50)``) is the
+natural mode and what the tests use; the continuous mode works too.
+"""
+
+from __future__ import annotations
+
+import bisect
+
+import numpy as np
+import pinocchio as pin
+
+from .. import coordinates as coords
+from ..errors import ParameterError, check_choice, check_range
+from ..lqr import THESIS_Q
+from .base import Controller, register
+from .lqr import LQRController
+from .supervisor import LQRRegion, SupervisedController, saturate
+
+__all__ = ["BalanceDynamics", "MPCController", "crocoddyl_multibody_consistent"]
+
+try:  # crocoddyl is a dependency, but keep the import error readable
+    import crocoddyl
+except ImportError as exc:  # pragma: no cover
+    raise ImportError("balance_pin.control.mpc needs crocoddyl: pip install crocoddyl==3.2.1") from exc
+
+_BIG = 1e6  # rad/s: "unbounded" velocity bound of the barrier
+
+
+def crocoddyl_multibody_consistent(model, atol=1e-8):
+    """True if crocoddyl's ``DifferentialActionModelFreeFwdDynamics`` matches ``pin.aba``.
+
+    Compares accelerations at one state with the model's actuation replaced by
+    full joint torques (no hip elements). False with crocoddyl 3.2.1 + pin 4.1.0.
+    """
+    state = crocoddyl.StateMultibody(model.pin_model)
+    dam = crocoddyl.DifferentialActionModelFreeFwdDynamics(
+        state, crocoddyl.ActuationModelFull(state), crocoddyl.CostModelSum(state, 2))
+    data = dam.createData()
+    x = np.array([0.3, -0.2, 0.5, -0.4])
+    tau = np.array([1.0, -2.0])
+    dam.calc(data, x, tau)
+    ref = pin.aba(model.pin_model, model.pin_model.createData(), x[:2], x[2:], tau)
+    return bool(np.allclose(np.asarray(data.xout), ref, atol=atol, rtol=0))
+
+
+class _Data(crocoddyl.DifferentialActionDataAbstract):
+    def __init__(self, dam):
+        crocoddyl.DifferentialActionDataAbstract.__init__(self, dam)
+        self.costs = dam.costs.createData(crocoddyl.DataCollectorAbstract())
+        self.pin = dam.model.pin_model.createData()
+
+
+class BalanceDynamics(crocoddyl.DifferentialActionModelAbstract):
+    """Differential action model: Pinocchio forward dynamics on the ABSOLUTE state + costs.
+
+    Parameters
+    ----------
+    model : BalanceModel
+    costs : crocoddyl.CostModelSum
+        Costs on the absolute state x (StateVector(4)) and input u (N·m).
+    terminal_S : ndarray, shape (4, 4), optional
+        Adds ½ x'Sx (a full matrix, which crocoddyl's activations cannot express).
+
+    Notes
+    -----
+    ẋ = (θ̇, T q̈) with q̈ = ``pin.aba``(q, v, S u + τ_hip(q, v)), (q, v) = P⁻¹x.
+    ∂θ̈/∂x = T [∂q̈/∂q, ∂q̈/∂v] P⁻¹ from ``pin.computeABADerivatives`` plus the hip
+    elements' M⁻¹ ∂τ_hip/∂(q, v); ∂θ̈/∂u = T M⁻¹ S.
+    """
+
+    def __init__(self, model, costs, terminal_S=None):
+        crocoddyl.DifferentialActionModelAbstract.__init__(self, costs.state, model.nu, costs.nr)
+        self.model = model
+        self.costs = costs
+        self.terminal_S = None if terminal_S is None else np.asarray(terminal_S, float)
+        self._S = model.S
+        self._Kq, self._Dq = model._K_spring, model._D_spring
+        self._u0 = np.zeros(model.nu)
+
+    def createData(self):
+        return _Data(self)
+
+    def _tau(self, q, v, u):
+        return self._S @ u - self._Kq @ q - self._Dq @ v
+
+    def calc(self, data, x, u=None):
+        u = self._u0 if u is None else np.asarray(u)
+        x = np.asarray(x)
+        xr = coords.P_INV @ x
+        q, v = xr[:2], xr[2:]
+        ddq = pin.aba(self.model.pin_model, data.pin, q, v, self._tau(q, v, u))
+        data.xout = coords.T @ ddq
+        self.costs.calc(data.costs, x, u)
+        cost = data.costs.cost
+        if self.terminal_S is not None:
+            cost += 0.5 * x @ self.terminal_S @ x
+        data.cost = cost
+
+    def calcDiff(self, data, x, u=None):
+        u = self._u0 if u is None else np.asarray(u)
+        x = np.asarray(x)
+        xr = coords.P_INV @ x
+        q, v = xr[:2], xr[2:]
+        ddq_dq, ddq_dv, Minv = pin.computeABADerivatives(self.model.pin_model, data.pin, q, v,
+                                                         self._tau(q, v, u))
+        Minv = np.triu(Minv) + np.triu(Minv, 1).T
+        Fx_rel = np.hstack([ddq_dq - Minv @ self._Kq, ddq_dv - Minv @ self._Dq])
+        data.Fx = coords.T @ Fx_rel @ coords.P_INV
+        data.Fu = coords.T @ Minv @ self._S
+        self.costs.calcDiff(data.costs, x, u)
+        Lx = np.array(data.costs.Lx)
+        Lxx = np.array(data.costs.Lxx)
+        if self.terminal_S is not None:
+            Lx = Lx + self.terminal_S @ x
+            Lxx = Lxx + self.terminal_S
+        data.Lx = Lx
+        data.Lxx = Lxx
+        data.Lu = data.costs.Lu
+        data.Luu = data.costs.Luu
+        data.Lxu = data.costs.Lxu
+
+
+def _costs(nu, Q, R, angle_bound, barrier_weight, running):
+    state = crocoddyl.StateVector(4)
+    costs = crocoddyl.CostModelSum(state, nu)
+    x_ref = np.zeros(4)
+    if running:
+        costs.addCost("state", crocoddyl.CostModelResidual(
+            state, crocoddyl.ActivationModelWeightedQuad(np.asarray(Q, float)),
+            crocoddyl.ResidualModelState(state, x_ref, nu)), 1.0)
+        costs.addCost("input", crocoddyl.CostModelResidual(
+            state, crocoddyl.ActivationModelWeightedQuad(np.asarray(R, float)),
+            crocoddyl.ResidualModelControl(state, nu)), 1.0)
+    bounds = crocoddyl.ActivationBounds(np.array([-angle_bound, -angle_bound, -_BIG, -_BIG]),
+                                        np.array([angle_bound, angle_bound, _BIG, _BIG]))
+    costs.addCost("fall", crocoddyl.CostModelResidual(
+        state, crocoddyl.ActivationModelQuadraticBarrier(bounds),
+        crocoddyl.ResidualModelState(state, x_ref, nu)), barrier_weight)
+    return costs
+
+
+@register("mpc")
+class MPCController(Controller):
+    """Receding-horizon nonlinear MPC (box-FDDP) with LQR fallback near upright.
+
+    Build it with :meth:`from_model`. Called as ``u = mpc(t, x)`` with the
+    ABSOLUTE state x (rad, rad/s); returns u (N·m), shape (nu,), within
+    ``torque_limit``.
+
+    Attributes
+    ----------
+    n_solves : int
+        Problems solved since the last :meth:`reset`.
+    iterations : int
+        Solver iterations since the last reset.
+    """
+
+    name = "mpc"
+
+    def __init__(self, model, running, terminal, horizon_nodes, node_dt, rate, lqr, region,
+                 c_in, c_out, torque_limit, max_iter, max_iter_first):
+        self.model = model
+        self.nu = model.nu
+        self.running = running
+        self.terminal = terminal
+        self.T = int(horizon_nodes)
+        self.node_dt = float(node_dt)
+        self.rate = float(rate)
+        self.lqr = lqr
+        self.region = region
+        self.torque_limit = torque_limit
+        self.max_iter = int(max_iter)
+        self.max_iter_first = int(max_iter_first)
+        self.supervisor = SupervisedController(self._mpc, lqr, region.S, c_in, c_out,
+                                               primary_name="mpc")
+        self.reset()
+
+    @classmethod
+    def from_model(cls, model, horizon=0.6, node_dt=0.02, rate=50.0, integrator="euler",
+                   torque_limit=None, Q=None, R=None, velocity_weight=1.0, fall_limit=np.pi / 2,
+                   angle_bound=None, barrier_weight=1e5, max_iter=10, max_iter_first=100,
+                   c_in=None, c_out=None, region=None, n_samples=2000, seed=0):
+        """Build the MPC for ``model``.
+
+        Parameters
+        ----------
+        horizon : float
+            s, prediction horizon (default 0.6 s: about twice the legs' falling
+            time constant 1/3.4 s of the thesis body).
+        node_dt : float
+            s, node spacing of the discretization.
+        rate : float
+            Hz, re-solve rate (default 50 Hz).
+        integrator : {'euler', 'rk4'}
+            crocoddyl's ``IntegratedActionModelEuler`` or ``IntegratedActionModelRK`` (four).
+        torque_limit : float or array_like, optional
+            N·m; the solver's box bounds on u (and the output is clipped to it).
+        Q, R : array_like, optional
+            Diagonal state weights on the absolute (θ1, θ2) and input weights; default
+            the thesis's (500, 6500) and R = 1 (velocities: ``velocity_weight``).
+            The terminal cost and the fallback use the LQR designed with
+            Q = diag(Q_θ, 0, 0) (the 'lqr' controller by default).
+        fall_limit : float
+            rad; the LQR region estimate's cap.
+        angle_bound : float, optional
+            rad, the barrier's bound on |θ1|, |θ2| (default 0.9·fall_limit).
+        barrier_weight : float
+            Weight of the barrier cost.
+        max_iter, max_iter_first : int
+            Solver iterations per warm-started solve and for the first (cold) one.
+        c_in, c_out : float, optional
+            LQR hand-over levels of x'Sx; default 0.5 c and 0.9 c of the
+            :class:`~.supervisor.LQRRegion` estimate c (with the same torque limit).
+        region : LQRRegion, optional
+            Reuse an estimate.
+        n_samples, seed : int
+            For the region estimate.
+        """
+        check_choice("integrator", integrator, ("euler", "rk4"))
+        horizon = check_range("horizon", horizon, 0.02, 10.0, unit="s")
+        node_dt = check_range("node_dt", node_dt, 1e-3, 0.5, unit="s")
+        rate = check_range("rate", rate, 0.1, 1e4, unit="Hz")
+        barrier_weight = check_range("barrier_weight", barrier_weight, 0.0, 1e12)
+        velocity_weight = check_range("velocity_weight", velocity_weight, 0.0, 1e9)
+        fall_limit = check_range("fall_limit", fall_limit, 1e-3, np.pi, unit="rad")
+        angle_bound = 0.9 * fall_limit if angle_bound is None else check_range(
+            "angle_bound", angle_bound, 1e-3, fall_limit, unit="rad")
+        nu = model.nu
+        q_theta = np.diag(THESIS_Q)[:2] if Q is None else np.asarray(Q, float).reshape(-1)[:2]
+        Qd = np.concatenate([q_theta, [velocity_weight, velocity_weight]])
+        Rd = np.ones(nu) if R is None else np.broadcast_to(np.asarray(R, float).reshape(-1), (nu,)).copy()
+        lim = None
+        if torque_limit is not None:
+            lim = np.broadcast_to(np.asarray(torque_limit, float), (nu,)).copy()
+            for i, val in enumerate(lim):
+                check_range(f"torque_limit[{i}]", val, 1e-9, np.inf, unit="N·m")
+        lqr = LQRController.from_model(model, Q=np.diag(np.concatenate([q_theta, [0.0, 0.0]])),
+                                       R=np.diag(Rd))
+        if region is None:
+            region = LQRRegion.estimate(model, lqr, torque_limit=lim, fall_limit=fall_limit,
+                                        n_samples=n_samples, seed=seed)
+        c_in = 0.5 * region.c if c_in is None else c_in
+        c_out = 0.9 * region.c if c_out is None else c_out
+        T = max(1, int(round(horizon / node_dt)))
+        dam_run = BalanceDynamics(model, _costs(nu, Qd, Rd, angle_bound, barrier_weight, True))
+        dam_term = BalanceDynamics(model, _costs(nu, Qd, Rd, angle_bound, barrier_weight, False),
+                                   terminal_S=lqr.design.S)
+        if lim is not None:
+            dam_run.u_lb = -lim
+            dam_run.u_ub = lim
+        if integrator == "euler":
+            running = crocoddyl.IntegratedActionModelEuler(dam_run, node_dt)
+            terminal = crocoddyl.IntegratedActionModelEuler(dam_term, 0.0)
+        else:
+            running = crocoddyl.IntegratedActionModelRK(dam_run, crocoddyl.RKType.four, node_dt)
+            terminal = crocoddyl.IntegratedActionModelRK(dam_term, crocoddyl.RKType.four, 0.0)
+        if lim is not None:
+            running.u_lb = -lim
+            running.u_ub = lim
+        return cls(model, running, terminal, T, node_dt, rate, lqr, region, c_in, c_out, lim,
+                   max_iter, max_iter_first)
+
+    # -- state ---------------------------------------------------------------------------
+    def reset(self):
+        self._plans = []  # (t, xs0, us0, K0) per solve, in time order
+        self._times = []
+        self._xs = None
+        self._us = None
+        self.n_solves = 0
+        self.iterations = 0
+        self.supervisor.reset()
+
+    @property
+    def mode(self):
+        """'mpc' or 'lqr' after the last call."""
+        return self.supervisor.mode
+
+    @property
+    def switches(self):
+        return self.supervisor.switches
+
+    # -- the optimal control problem -------------------------------------------------------
+    def solve(self, x, warm=None):
+        """Solve the horizon problem from absolute state ``x``.
+
+        Returns
+        -------
+        solver : crocoddyl.SolverBoxFDDP
+            With ``xs`` (T+1 absolute states), ``us`` (T inputs, N·m) and ``K``.
+        """
+        x = np.asarray(x, float)
+        problem = crocoddyl.ShootingProblem(x, [self.running] * self.T, self.terminal)
+        solver = crocoddyl.SolverBoxFDDP(problem)
+        if warm is None:
+            u_init = saturate(self.lqr(0.0, x), self.torque_limit)
+            xs = [x] * (self.T + 1)
+            us = [u_init] * self.T
+            iters = self.max_iter_first
+        else:
+            xs, us = warm
+            xs = [x] + list(xs[1:])
+            iters = self.max_iter
+        solver.solve(xs, us, iters, False)
+        self.n_solves += 1
+        self.iterations += solver.iter
+        return solver
+
+    def _replan(self, t, x):
+        warm = None
+        if self._xs is not None:
+            k = int(round((t - self._times[-1]) / self.node_dt))
+            if 0 <= k < self.T:  # else the old plan is stale: cold start
+                warm = (self._xs[k:] + [self._xs[-1]] * k, self._us[k:] + [self._us[-1]] * k)
+        solver = self.solve(x, warm)
+        self._xs = [np.array(a) for a in solver.xs]
+        self._us = [np.array(a) for a in solver.us]
+        self._plans.append((float(t), self._xs[0].copy(), self._us[0].copy(), np.array(solver.K[0])))
+        self._times.append(float(t))
+
+    def _policy(self, t, x):
+        i = bisect.bisect_right(self._times, t + 1e-12) - 1
+        _, x0, u0, K0 = self._plans[max(i, 0)]
+        return saturate(u0 - K0 @ (np.asarray(x, float) - x0), self.torque_limit)
+
+    def _mpc(self, t, x):
+        # re-solve on the rate's grid only when time moves forward; a call in the
+        # past (rejected step, replay) is answered from the stored plans
+        if not self._times or t >= self._times[-1] + 1.0 / self.rate - 1e-9:
+            self._replan(t, x)
+        return self._policy(t, x)
+
+    def __call__(self, t, x):
+        return saturate(self.supervisor(t, x), self.torque_limit)

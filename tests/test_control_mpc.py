@@ -1,0 +1,118 @@
+"""Nonlinear MPC (crocoddyl box-FDDP on Pinocchio's dynamics).
+
+References: pin.aba and central finite differences for the node dynamics; the
+thesis's LQR failure case (0.1, 0.1) (§5.1.1); the saturated LQR's outcome as
+the comparison for the torque-limited cases. Runs are short (5 s, 50 Hz ZOH,
+0.6 s horizon, Euler nodes of 20 ms).
+"""
+
+import numpy as np
+import pytest
+
+import balance_pin as bp
+from balance_pin.control import LQRController, make_controller
+from balance_pin.control.mpc import BalanceDynamics, MPCController, _costs
+from balance_pin.errors import ParameterError, UnknownNameError
+from balance_pin.simulate import simulate
+
+ZOH = dict(integrator="rk4", control_mode="zoh", control_rate=50.0)
+
+
+@pytest.fixture(scope="module")
+def case2():
+    return bp.load("thesis-case2")
+
+
+@pytest.fixture(scope="module")
+def mpc(case2):
+    return make_controller("mpc", case2)
+
+
+@pytest.fixture(scope="module")
+def mpc300(case2):
+    return make_controller("mpc", case2, torque_limit=300.0)
+
+
+@pytest.mark.parametrize("name, opts", [
+    ("thesis-case2", {}),
+    ("thesis-case1", {"hip_stiffness": 2.7}),                      # the thesis's spring form
+    ("subject-rods", {"hip_stiffness": 40.0, "hip_damping": 3.0}),  # physical spring-damper
+    ("subject-prisms", {"actuation": "ankle+hip"}),
+])
+def test_node_dynamics_are_pinocchios(name, opts):
+    """ẋ of the crocoddyl node = the model's absolute-state ẋ (pin.aba) to 1e-12, and
+    Fx, Fu = central finite differences of it to 1e-6 (relative)."""
+    model = bp.load(name, **opts)
+    dam = BalanceDynamics(model, _costs(model.nu, np.ones(4), np.ones(model.nu), 1.4, 1.0, True))
+    rng = np.random.default_rng(11)
+    h = 1e-6
+    for _ in range(5):
+        x = rng.uniform(-0.8, 0.8, 4)
+        u = rng.uniform(-100, 100, model.nu)
+        d = dam.createData()
+        dam.calc(d, x, u)
+        dam.calcDiff(d, x, u)
+        np.testing.assert_allclose(np.asarray(d.xout), model.state_derivative_absolute(x, u)[2:],
+                                   rtol=1e-12, atol=1e-12)
+        Fx = np.zeros((2, 4))
+        for i in range(4):
+            e = np.zeros(4)
+            e[i] = h
+            Fx[:, i] = (model.state_derivative_absolute(x + e, u)[2:]
+                        - model.state_derivative_absolute(x - e, u)[2:]) / (2 * h)
+        Fu = np.zeros((2, model.nu))
+        for j in range(model.nu):
+            e = np.zeros(model.nu)
+            e[j] = h
+            Fu[:, j] = (model.state_derivative_absolute(x, u + e)[2:]
+                        - model.state_derivative_absolute(x, u - e)[2:]) / (2 * h)
+        scale = max(1.0, np.abs(Fx).max())
+        np.testing.assert_allclose(np.asarray(d.Fx), Fx, atol=1e-6 * scale)
+        np.testing.assert_allclose(np.asarray(d.Fu).reshape(2, model.nu), Fu, atol=1e-9)
+
+
+def test_mpc_stabilizes_the_thesis_lqr_failure_case(case2, mpc):
+    """(0.1, 0.1) rad on the base model: the thesis's LQR falls (§5.1.1), the MPC
+    recovers and hands over to the LQR near upright."""
+    x0 = (0.1, 0.1, 0.0, 0.0)
+    assert simulate(case2, LQRController.from_model(case2), x0, 5.0, integrator="rk4").outcome == "fell"
+    r = simulate(case2, mpc, x0, 5.0, **ZOH)
+    assert r.outcome == "stabilized"
+    assert np.abs(r.x[-1, :2]).max() < 0.01
+    assert mpc.switches and mpc.switches[0][1] == "lqr"
+    assert mpc.n_solves > 10
+
+
+@pytest.mark.parametrize("x0", [(0.1, 0.1, 0.0, 0.0), (0.12, 0.0, 0.0, 0.0)])
+def test_mpc_with_torque_limit_recovers_where_saturated_lqr_falls(case2, mpc300, x0):
+    lqr = LQRController.from_model(case2)
+    assert simulate(case2, lqr, x0, 5.0, torque_limit=300.0, **ZOH).outcome == "fell"
+    r = simulate(case2, mpc300, x0, 5.0, torque_limit=300.0, **ZOH)
+    assert r.outcome == "stabilized"
+    assert np.abs(r.u).max() <= 300.0 + 1e-9
+    # the plan itself respects the bound (box-FDDP), not only the simulator's clip
+    assert max(abs(p[2]).max() for p in mpc300._plans) <= 300.0 + 1e-9
+
+
+def test_mpc_continuous_mode_and_calls_in_the_past(case2, mpc):
+    """Continuous-time feedback (re-solve at 50 Hz, local policy between) also
+    recovers (0.1, 0.1); a call at an earlier time re-solves nothing and returns
+    what the stored plan gives."""
+    r = simulate(case2, mpc, (0.1, 0.1, 0.0, 0.0), 5.0, integrator="rk4")
+    assert r.outcome == "stabilized"
+    n = mpc.n_solves
+    assert n <= 5.0 * mpc.rate + 2
+    x = np.array([0.1, 0.1, 0.0, 0.0])
+    u_a = mpc(0.01, x)
+    u_b = mpc(0.01, x)
+    assert mpc.n_solves == n
+    np.testing.assert_array_equal(u_a, u_b)
+
+
+def test_mpc_input_errors(case2):
+    with pytest.raises(UnknownNameError, match="integrator"):
+        MPCController.from_model(case2, integrator="midpoint")
+    with pytest.raises(ParameterError, match="horizon"):
+        MPCController.from_model(case2, horizon=-1.0)
+    with pytest.raises(ParameterError, match="torque_limit"):
+        MPCController.from_model(case2, torque_limit=0.0)
