@@ -14,7 +14,7 @@ import sys
 from .errors import BalancePinError
 
 #: Subcommand modules under balance_pin.commands, in help order.
-COMMANDS = ("linearize", "urdf", "view", "reproduce", "basin", "sweep")
+COMMANDS = ("linearize", "urdf", "simulate", "view", "reproduce", "basin", "sweep")
 
 
 class _Parser(argparse.ArgumentParser):
