@@ -352,7 +352,14 @@ class BatchResult:
 def _limits(torque_limit, nu):
     if torque_limit is None:
         return np.full(nu, np.inf)
-    lim = np.broadcast_to(np.asarray(torque_limit, float), (nu,)).copy()
+    try:
+        lim = np.asarray(torque_limit, float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"torque_limit must be numbers in N·m, got {torque_limit!r}") from None
+    if lim.ndim == 0:
+        lim = np.full(nu, float(lim))
+    if lim.shape != (nu,):
+        raise ShapeError(f"torque_limit: expected a number or shape ({nu},) (one per input), found {lim.shape}")
     for i, val in enumerate(lim):
         check_range(f"torque_limit[{i}]", val, 0.0, math.inf, unit="N·m")
         if val <= 0:

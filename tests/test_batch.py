@@ -199,6 +199,8 @@ def test_linear_feedback_detection_and_bad_input():
         batch.simulate_batch(model, np.zeros((3, 2)), ctrl)
     with pytest.raises(ParameterError, match="torque_limit"):
         batch.simulate_batch(model, X0, ctrl, torque_limit=-1.0)
+    with pytest.raises(ShapeError, match=r"torque_limit: expected a number or shape \(1,\)"):
+        batch.simulate_batch(model, X0, ctrl, torque_limit=[200.0, 100.0])
     with pytest.raises(ParameterError, match="whole number of steps"):
         batch.simulate_batch(model, X0, ctrl, control_mode="zoh", control_rate=300.0)
     with pytest.raises(ValueError, match="control_mode"):
