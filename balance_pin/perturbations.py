@@ -208,18 +208,22 @@ class Disturbances:
     def _push_world_force(self, push):
         return push.force * self._horizontal
 
-    def joint_torque(self, t, q):
+    def joint_torque(self, t, q, t_active=None):
         """Total external joint torque at time t (s), relative coordinates, shape (2,) N·m.
 
         Pushes are mapped to joint torques by the transpose of the point's
-        Jacobian (``pin.computeJointJacobian`` at configuration q, rad).
+        Jacobian (``pin.computeJointJacobian`` at configuration q, rad). Which
+        perturbations are on is decided at ``t_active`` (default t): the simulator
+        passes the middle of the current integration segment, so a step that ends
+        exactly on a switch still sees the segment's value.
         """
+        ta = t if t_active is None else t_active
         tau = np.zeros(2)
         for p, d in zip(self.pulses, self._pulse_dirs):
-            if self._active(p, t):
+            if self._active(p, ta):
                 tau += p.amplitude * d
         for p in self.pushes:
-            if self._active(p, t):
+            if self._active(p, ta):
                 tau += self.point_jacobian(q, p).T @ self._push_world_force(p)
         return tau
 

@@ -66,16 +66,16 @@ class _Plant:
             # joint torques (relative) → absolute accelerations at the equilibrium
             self.E = coords.T @ np.linalg.inv(model.mass_matrix(q_eq))
 
-    def disturbance(self, t, q):
+    def disturbance(self, t, q, t_active=None):
         """External joint torque (relative, N·m) at time t; linear runs use the equilibrium's Jacobian."""
         if not self.dist:
             return np.zeros(2)
-        return self.dist.joint_torque(t, self.q_eq if self.linear else q)
+        return self.dist.joint_torque(t, self.q_eq if self.linear else q, t_active)
 
-    def acceleration(self, t, x, u):
+    def acceleration(self, t, x, u, t_active=None):
         """(θ̈1, θ̈2) in rad/s² for absolute state x (4,) and input u (nu,)."""
         q = coords.T_INV @ x[:2]
-        tau_d = self.disturbance(t, q)
+        tau_d = self.disturbance(t, q, t_active)
         if self.linear:
             dx = self.A @ (x - self.x_eq) + self.B @ (u - self.u_eq)
             return dx[2:] + self.E @ tau_d
@@ -127,7 +127,7 @@ def _check_inputs(model, x0, t_final, integrator, method, dt, rtol, atol, sample
     dt = check_range("dt", dt, 1e-7, 1.0, unit="s")
     rtol = check_range("rtol", rtol, 1e-14, 0.1)
     atol = check_range("atol", atol, 1e-16, 1.0)
-    sample_dt = check_range("sample_dt", sample_dt, 1e-6, t_final, unit="s")
+    sample_dt = min(check_range("sample_dt", sample_dt, 1e-6, 1e5, unit="s"), t_final)
     check_choice("control_mode", control_mode, CONTROL_MODES)
     if control_mode == "zoh":
         if control_rate is None:
@@ -143,7 +143,7 @@ def _check_inputs(model, x0, t_final, integrator, method, dt, rtol, atol, sample
     elif fall_limit != math.inf:
         fall_limit = check_range("fall_limit", fall_limit, 1e-6, 1e3, unit="rad")
     settle_tol = check_range("settle_tol", settle_tol, 1e-12, 10.0, unit="rad")
-    settle_hold = check_range("settle_hold", settle_hold, 0.0, t_final, unit="s")
+    settle_hold = check_range("settle_hold", settle_hold, 0.0, 1e5, unit="s")
     max_rate = check_range("max_rate", max_rate, 1e-3, 1e12, unit="rad/s")
     if np.any(np.abs(x0[2:]) >= max_rate):
         raise ParameterError(f"x0 rates {x0[2:].tolist()} rad/s must be below max_rate = {max_rate:g} rad/s")
@@ -201,7 +201,8 @@ def simulate(model, controller=None, x0=(0.1, 0.0, 0.0, 0.0), t_final=10.0, *, l
     settle_tol : float
         rad, the band of the settling time.
     settle_hold : float
-        s the angles must stay in the band before t_final to count as stabilized.
+        s the angles must stay in the band before t_final to count as stabilized
+        (a run shorter than this is never 'stabilized').
     max_rate : float
         rad/s; a run whose |θ̇1| or |θ̇2| reaches it stops as 'diverged'.
     mu : float
@@ -214,6 +215,16 @@ def simulate(model, controller=None, x0=(0.1, 0.0, 0.0, 0.0), t_final=10.0, *, l
     SimulationResult
         Time series on the sample grid (plus the event instant if it fell),
         outcome, settling time, peaks, floor forces and their feasibility.
+
+    Notes
+    -----
+    In 'continuous' mode the recorded u is the controller re-evaluated at each
+    sample after the run, in time order; a controller with internal state must
+    answer such calls in the past from its own records (as
+    ``SupervisedController`` and the MPC do). In 'zoh' mode u is the held value
+    actually applied. Floor forces are Pinocchio's inverse dynamics (``pin.rnea``)
+    at the sampled state and the simulated accelerations, also for ``linear=True``
+    (the nonlinear reaction along the linear trajectory).
 
     Examples
     --------
@@ -259,11 +270,11 @@ def simulate(model, controller=None, x0=(0.1, 0.0, 0.0, 0.0), t_final=10.0, *, l
     edges = _merge_times([0.0, t_final], *cuts)
 
     nonfinite = _NonFinite()
-    state = {"u_hold": u0}
+    state = {"u_hold": u0, "t_mid": 0.0}  # t_mid: middle of the current segment
 
     def rhs(t, x):
         u = state["u_hold"] if control_mode == "zoh" else control(t, x)
-        dd = plant.acceleration(t, x, u)
+        dd = plant.acceleration(t, x, u, state["t_mid"])
         out = np.concatenate([x[2:], dd])
         if not np.all(np.isfinite(out)):
             nonfinite.mark(t)
@@ -331,6 +342,7 @@ def _run_adaptive(rhs, x0, edges, samples, control_times, control_mode, control,
     x = x0.copy()
     t_final = edges[-1]
     for ta, tb in zip(edges[:-1], edges[1:]):
+        state["t_mid"] = 0.5 * (ta + tb)
         if control_mode == "zoh" and _contains(control_times, ta):
             state["u_hold"] = control(ta, x)
         last = tb >= t_final
@@ -386,6 +398,7 @@ def _run_rk4(rhs, x0, edges, samples, control_times, control_mode, control, stat
         u_out.append(state["u_hold"])
 
     for ta, tb in zip(edges[:-1], edges[1:]):
+        state["t_mid"] = 0.5 * (ta + tb)
         if control_mode == "zoh" and _contains(control_times, ta):
             state["u_hold"] = control(ta, x)
         if _contains(samples, ta):

@@ -46,30 +46,26 @@ def test_linear_and_nonlinear_agree_for_small_perturbation(case2, x0):
     assert nl.linear is False and li.linear is True
 
 
-def test_linear_run_equals_exact_closed_loop_solution(case2):
+@pytest.mark.parametrize("integrator, tol", [("adaptive", 1e-10), ("rk4", 1e-9)])
+def test_linear_run_equals_exact_closed_loop_solution(case2, integrator, tol):
     # linear=True with LQR is ẋ = (A - B K) x + B d(t) for a pulse d on the input
-    # channel; for a piecewise-constant d the exact solution is the matrix exponential,
-    # x(t) = e^{Acl (t - t0)} x(t0) + Acl⁻¹ (e^{Acl (t - t0)} - I) B d.
+    # channel; for d constant over each 10 ms sample interval the exact solution is
+    # x_{k+1} = E x_k + Acl⁻¹ (E - I) B d_k with E = e^{Acl Δt}.
     m, c = case2
     sysl = bp.linearize(m)
     r = simulate(m, c, x0=(0.02, 0.0, 0.0, 0.0), t_final=3.0, linear=True, rtol=1e-12, atol=1e-14,
-                 torque_pulses=[(20.0, 0.5, 0.1)])
+                 torque_pulses=[(20.0, 0.5, 0.1)], integrator=integrator)
     Acl = sysl.A - sysl.B @ c.K
-    B = sysl.B[:, 0]
-
-    def exact(t):
-        x, t0 = np.array([0.02, 0.0, 0.0, 0.0]), 0.0
-        for t1, d in ((0.5, 0.0), (0.6, 20.0), (np.inf, 0.0)):
-            h = min(t, t1) - t0
-            E = expm(Acl * h)
-            x = E @ x + np.linalg.solve(Acl, (E - np.eye(4)) @ B) * d
-            t0 = min(t, t1)
-            if t <= t1:
-                return x
-
-    ref = np.array([exact(t) for t in r.t])
-    np.testing.assert_allclose(r.x, ref, atol=1e-9 * np.abs(ref).max())
-    assert abs(r.tau_dist[np.searchsorted(r.t, 0.55), 0]) == 20.0
+    E = expm(Acl * 0.01)
+    G = np.linalg.solve(Acl, (E - np.eye(4)) @ sysl.B[:, 0])
+    ref = [np.array([0.02, 0.0, 0.0, 0.0])]
+    for k in range(300):
+        d = 20.0 if 50 <= k < 60 else 0.0  # on [0.5, 0.6) s
+        ref.append(E @ ref[-1] + G * d)
+    ref = np.array(ref)
+    np.testing.assert_allclose(r.t, np.arange(301) * 0.01, atol=1e-12)
+    np.testing.assert_allclose(r.x, ref, atol=tol * np.abs(ref).max())
+    assert r.tau_dist[55, 0] == 20.0 and r.tau_dist[60, 0] == 0.0
 
 
 @pytest.mark.parametrize("linear", [False, True])
