@@ -608,50 +608,60 @@ def _fp_sentence(rep):
 def _chapter6(doc, rep):
     doc.h(1, "Chapter 6 re-examined")
     doc.h(2, "“The inertia approximation (rods vs prisms) does not matter”")
-    rows = []
+    rows, fp_shift, th_shift = [], [], []
     for a, b, opts in (("thesis-case1", "thesis-case2", {}), ("subject-rods", "subject-prisms", {}),
                        ("thesis-case1", "thesis-case2", {"hip_stiffness": ELASTIC_STIFFNESS, "hip_spring": "thesis"}),
                        ("subject-rods", "subject-prisms", {"hip_stiffness": ELASTIC_STIFFNESS, "hip_spring": "physical"})):
         ra, rb = linear_result(a, **opts), linear_result(b, **opts)
         dl = 100 * (rb.unstable[0] - ra.unstable[0]) / ra.unstable[0]
         dk = 100 * (rb.K[0] - ra.K[0]) / abs(ra.K[0])
+        (fp_shift if a.startswith("subject") else th_shift).append(max(abs(dl), abs(dk)))
         rows.append([f"{a} vs {b}" + (f", K = {opts['hip_stiffness']:g}" if opts else ""),
                      f"{ra.unstable[0]:.4f} vs {rb.unstable[0]:.4f}", f"{dl:+.2f} %", f"{dk:+.2f} %"])
     doc.table(["pair", "fast unstable λ (1/s)", "Δλ", "ΔK1"], rows, align="lrrr")
-    traj = []
+    traj, stats = [], {"thesis": [], "first principles": []}
+    differing = []
     for sc in rep.scenarios:
         if not _runnable(sc):
             continue
-        for a, b in (("thesis-case1", "thesis-case2"), ("subject-rods", "subject-prisms")):
+        for group, (a, b) in (("thesis", ("thesis-case1", "thesis-case2")),
+                              ("first principles", ("subject-rods", "subject-prisms"))):
             for system in sc.systems:
                 ra = rep.runs_of(sc.id, a, system)
                 rb = rep.runs_of(sc.id, b, system)
-                if ra and rb:
-                    d, same = trajectory_difference(ra[0], rb[0])
-                    traj.append([sc.id, f"{a} vs {b}", system, f"{d:.4f}",
-                                 "same" if same else f"{ra[0].outcome} vs {rb[0].outcome}"])
+                if not (ra and rb):
+                    continue
+                ra, rb = ra[0], rb[0]
+                if ra.stabilized and rb.stabilized:
+                    d, _ = trajectory_difference(ra, rb)
+                    peak = max(np.abs(ra.x[:, :2]).max(), 1e-12)
+                    stats[group].append((d, d / peak, f"{sc.id} {system}"))
+                    traj.append([sc.id, f"{a} vs {b}", system, f"{d:.4f}", f"{100 * d / peak:.1f} %",
+                                 "both stabilize"])
+                elif ra.outcome == rb.outcome:
+                    traj.append([sc.id, f"{a} vs {b}", system, "—", "—", f"both {ra.outcome}"])
+                else:
+                    differing.append(f"{sc.id} {system}: {a} {ra.outcome}, {b} {rb.outcome}")
+                    traj.append([sc.id, f"{a} vs {b}", system, "—", "—",
+                                 f"**{ra.outcome} vs {rb.outcome}**"])
     if traj:
-        doc.table(["scenario", "pair", "system", "max |Δθ| (rad)", "outcomes"], traj, align="lllrl")
-    th = [float(r[3]) for r in traj if r[1].startswith("thesis") and r[4] == "same"]
-    fp = [float(r[3]) for r in traj if r[1].startswith("subject") and r[4] == "same"]
-    fp_diff_outcome = [r for r in traj if r[1].startswith("subject") and r[4] != "same"]
-    sentence = []
-    if th:
-        sentence.append(f"With the thesis's constants the two cases differ by at most {max(th):.4f} rad "
-                        f"in any scenario ({'below' if max(th) < VISIBLE_RAD else 'above'} the "
-                        f"{VISIBLE_RAD:g} rad visibility threshold), because its two cases differ only "
-                        "by 1 % in J1 and J2.")
-    if fp:
-        sentence.append(f"With correctly computed inertias rods and prisms differ by up to {max(fp):.4f} rad "
-                        "on runs that end alike" + (", and in " + f"{len(fp_diff_outcome)} runs one falls and "
-                                                    "the other does not" if fp_diff_outcome else "") + ".")
-    if sentence:
-        doc.p(" ".join(sentence) + " The conclusion is an artefact of the inertia slips: the cases "
-              "barely differ in the thesis because the large, wrong arm and parallel-axis terms "
-              "(shared by both cases) dominate J2; computed correctly, the shape approximation moves "
-              "the fast eigenvalue and the gains by several percent. Whether that matters depends on "
-              "the question: it does not change any stabilize/fall outcome of the LQR at the thesis's "
-              "perturbations unless listed above.")
+        doc.table(["scenario", "pair", "system", "max |Δθ| (rad)", "of peak |θ|", "outcomes"], traj,
+                  align="lllrrl")
+    th, fp = stats["thesis"], stats["first principles"]
+    if th and fp:
+        th_abs, th_rel, th_where = max(th, key=lambda x: x[1])
+        fp_abs, fp_rel, fp_where = max(fp, key=lambda x: x[1])
+        d_case = load("thesis-case1").description, load("thesis-case2").description
+        dj2 = 100 * abs(d_case[1].I2 - d_case[0].I2) / d_case[0].I2
+        doc.p(f"On runs where both stabilize, the thesis's two cases differ by at most {100 * th_rel:.1f} % "
+              f"of the run's peak |θ| ({th_abs:.4f} rad, scenario {th_where}), the first-principles rods "
+              f"and prisms by up to {100 * fp_rel:.1f} % ({fp_abs:.4f} rad, scenario {fp_where}). The printed cases barely differ because their "
+              f"upper-body inertias differ by {dj2:.1f} % only: the wrong arm term and the double-counted "
+              "parallel-axis term, shared by both cases, dominate J2 (docs/errata.md E3, E8). Computed "
+              "correctly, the shape approximation moves the fast eigenvalue or K1 by up to "
+              f"{max(fp_shift):.1f} % (table above), against {max(th_shift):.2f} % for the printed cases. "
+              + ("It changes no stabilize/fall outcome at the thesis's perturbations." if not differing else
+                 "It changes the outcome in: " + "; ".join(differing) + "."))
     doc.h(2, "“Perturbations of 0.1 rad need implausible floor forces, 0.05 rad do not”")
     groups = {}
     for sc in rep.scenarios:
@@ -780,9 +790,13 @@ def _method(doc, rep, command, env):
             worst = max(worst, d) if same else worst
             if not same:
                 rows.append([s.label, s.scenario, s.system, a.outcome, b.outcome])
+        flips = sum(1 for r in rows if "stabilized" in (r[3], r[4]))
         doc.p(f"Integrator cross-check (`--full`): every scenario run repeated with fixed-step RK4 at 1 ms; "
               f"largest angle difference on runs with the same outcome {worst:.2e} rad; "
-              f"{len(rows)} runs changed outcome" + (":" if rows else "."))
+              f"{len(rows)} runs changed outcome, {flips} of them between stabilizing and not"
+              + (" (the others only between 'fell' and 'diverged': the adaptive integrator stops "
+                 "when the dynamics blow up, RK4 steps on until the fall limit)" if rows and not flips else "")
+              + (":" if rows else "."))
         if rows:
             doc.table(["model", "scenario", "system", "RK4", "adaptive"], rows)
 

@@ -127,16 +127,21 @@ def tornado_figure(title, changes, outputs):
     """
     plt = _plt()
     n = len(outputs)
-    fig, axes = plt.subplots(1, n, figsize=(4.6 * n, 4.8), sharey=False)
-    axes = np.atleast_1d(axes)
+    ncol = min(2, n)
+    nrow = int(np.ceil(n / ncol))
+    fig, axes = plt.subplots(nrow, ncol, figsize=(6.2 * ncol, 3.9 * nrow), squeeze=False)
+    axes = axes.ravel()
+    for ax in axes[n:]:
+        ax.set_visible(False)
     for ax, (key, label) in zip(axes, outputs):
         rows = [(p, *changes[p][key]) for p in changes]
         rows.sort(key=lambda r: np.nanmax(np.abs(r[1:])) if np.any(np.isfinite(r[1:])) else -1)
         y = np.arange(len(rows))
         lo = np.array([r[1] for r in rows], float)
         hi = np.array([r[2] for r in rows], float)
-        ax.barh(y, np.nan_to_num(lo), color="#4c72b0", label="−10 %")
-        ax.barh(y, np.nan_to_num(hi), color="#dd8452", alpha=0.8, label="+10 %")
+        # side by side, so a same-signed pair does not hide the smaller bar
+        ax.barh(y + 0.2, np.nan_to_num(lo), height=0.4, color="#4c72b0", label="−10 %")
+        ax.barh(y - 0.2, np.nan_to_num(hi), height=0.4, color="#dd8452", label="+10 %")
         ax.set_yticks(y, [r[0] for r in rows], fontsize=7)
         ax.axvline(0, color="k", lw=0.6)
         ax.set_xlabel("change (%)")
