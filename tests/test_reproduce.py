@@ -190,9 +190,9 @@ def test_writer_renders_the_same_content(tmp_path):
     doc.figure("f.png", "fig")
     doc.bullets(["i"])
     md = doc.markdown()
-    assert "## Section" in md and "| h1 | h\\|2 |" in md and "|---|---:|" in md and "![fig](f.png)" in md
+    assert '<a id="section"></a>' in md and "## Section" in md and "| h1 | h\\|2 |" in md and "|---|---:|" in md and "![fig](f.png)" in md
     html = doc.html(base_dir=tmp_path)
-    assert "<strong>b</strong>" in html and "<code>c|d</code>" in html and '<a href="x.md">e</a>' in html
+    assert '<h2 id="section">' in html and "<strong>b</strong>" in html and "<code>c|d</code>" in html and '<a href="x.md">e</a>' in html
     assert "<td class=\"r\">a|b</td>" in html and "<caption>cap</caption>" in html
     assert "data:image/png;base64,iVBORw0KGgpmYWtl" in html
     assert 'src="f.png"' in doc.html(base_dir=tmp_path, embed=False)

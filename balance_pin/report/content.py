@@ -697,12 +697,21 @@ def _chapter6(doc, rep):
     m = load("thesis-case2")
     d = m.description
     k_grav = (d.m1 * d.lG1 + d.m2 * d.l1) * m.g
-    doc.p(f"K = {ELASTIC_STIFFNESS:g} N·m/rad against the gravitational 'negative stiffness' of the legs "
-          f"(m1 lG1 + m2 l1) g = {k_grav:.0f} N·m/rad and of the upper body m2 lG2 g = "
-          f"{d.m2 * d.lG2 * m.g:.0f} N·m/rad: the spring is about {100 * ELASTIC_STIFFNESS / (d.m2 * d.lG2 * m.g):.1f} % "
-          "of the smallest, so the 'more realistic' model behaves almost exactly like the base one "
-          "unless the plant and the controller disagree on the spring (the diagnosis above). "
-          "The thesis's own Table 4.1 lists hip stiffnesses of 41–313 N·m/rad.")
+    share = 100 * ELASTIC_STIFFNESS / (d.m2 * d.lG2 * m.g)
+    lam = [linear_result("thesis-case2", **o).unstable[0]
+           for o in ({}, {"hip_stiffness": ELASTIC_STIFFNESS, "hip_spring": "thesis"})]
+    text = (f"K = {ELASTIC_STIFFNESS:g} N·m/rad against the gravitational 'negative stiffness' of the legs "
+            f"(m1 lG1 + m2 l1) g = {k_grav:.0f} N·m/rad and of the upper body m2 lG2 g = "
+            f"{d.m2 * d.lG2 * m.g:.0f} N·m/rad: {share:.1f} % of the smaller. It moves the fast eigenvalue "
+            f"from {lam[0]:.4f} to {lam[1]:.4f} 1/s (thesis-case2) and, through the redesigned LQR, the large "
+            "nonlinear excursions more")
+    base = [r for r in rep.runs_of("5.5", "thesis-case2") if r.stabilized]
+    el = {r.spec.label: r for r in rep.runs_of("5.23") if r.spec.model == "thesis-case2" and r.stabilized}
+    if base and el:
+        text += (f": from (0.1, 0) θ2 peaks at {base[0].peaks['theta2']:.3f} rad without the spring, "
+                 + ", ".join(f"{r.peaks['theta2']:.3f} rad with it ({lab})" for lab, r in el.items()))
+    doc.p(text + ". The thesis's 2 N·m/rad is two orders of magnitude below the hip stiffnesses of its "
+          "own Table 4.1 (docs/errata.md E11).")
     doc.h(2, "Future work the thesis proposes")
     doc.bullets([
         "Exponential joint elasticity: balance-pin's hip spring is linear ('physical' form with "
@@ -730,7 +739,7 @@ def _sensitivity(doc, rep):
     for ref in _references(rep):
         nom = nominal[ref]
         doc.h(2, ref)
-        doc.p("Nominal: " + ", ".join(f"{lab} {nom.values[k]:.4g} {u}" for k, lab, u in OUTPUTS)
+        doc.p("Nominal: " + ", ".join(f"{lab} {nom.values[k]:.5g} {u}" for k, lab, u in OUTPUTS)
               + f" (outcome: {nom.outcome}).")
         header = ["parameter"] + [lab for _, lab, _ in OUTPUTS]
         rows = []

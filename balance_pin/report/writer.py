@@ -130,7 +130,8 @@ class Document:
         out = [f"# {self.title}", ""]
         for b in self.blocks:
             if isinstance(b, Heading):
-                out += ["#" * (b.level + 1) + " " + b.text, ""]
+                # explicit anchor: renderers slug headings differently, links use b.anchor
+                out += [f'<a id="{b.anchor}"></a>', "", "#" * (b.level + 1) + " " + b.text, ""]
             elif isinstance(b, Paragraph):
                 out += [b.text, ""]
             elif isinstance(b, Table):
