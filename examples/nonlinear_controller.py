@@ -1,13 +1,17 @@
-"""The nonlinear controller where the LQR alone fails: a lean of both links (thesis §5.1.1).
+"""A nonlinear controller where the LQR alone fails: a lean of both links (thesis §5.1.1).
 
 From θ1 = θ2 = 0.1 rad (absolute angles) the thesis's LQR lets the body fall. This
-example runs a nonlinear controller from balance_pin.control instead: 'energy-lqr'
-(an energy-shaping law after Fantoni, Lozano & Spong handing over to the LQR near
-upright) or 'mpc', whichever is asked for and available.
+example runs a nonlinear controller from balance_pin.control instead:
+
+- 'mpc' (default): model-predictive control with crocoddyl on Pinocchio's dynamics,
+  sampled at 50 Hz (zero-order hold); it recovers the body.
+- 'energy-lqr': an energy-shaping law after Fantoni, Lozano & Spong handing over to
+  the LQR near upright; it only brings the body in along its homoclinic orbit, and
+  from this lean the body falls (see tests/test_control_energy.py).
 
     python examples/nonlinear_controller.py                   # live viewer in the browser
     python examples/nonlinear_controller.py --no-browser      # writes nonlinear_controller.html
-    python examples/nonlinear_controller.py --controller mpc
+    python examples/nonlinear_controller.py --controller energy-lqr
 """
 
 import argparse
@@ -18,7 +22,9 @@ from balance_pin.control import CONTROLLERS, make_controller
 from balance_pin.simulate import simulate
 from balance_pin.viewer import play, to_html
 
-NONLINEAR = ("energy-lqr", "mpc")
+NONLINEAR = ("mpc", "energy-lqr")
+#: How each controller runs: the MPC is a sampled controller (as in tests/test_control_mpc.py).
+SAMPLING = {"mpc": dict(integrator="rk4", control_mode="zoh", control_rate=50.0), "energy-lqr": {}}
 
 
 def settling(result):
@@ -27,7 +33,7 @@ def settling(result):
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--controller", choices=NONLINEAR, default="energy-lqr", help="default energy-lqr")
+    p.add_argument("--controller", choices=NONLINEAR, default="mpc", help="default mpc")
     p.add_argument("--t-final", type=float, default=8.0, help="simulated time, s (default 8)")
     p.add_argument("--no-browser", action="store_true", help="no live viewer: only write the HTML page")
     p.add_argument("--html", default=None, help="write the page here (default nonlinear_controller.html with --no-browser)")
@@ -44,7 +50,7 @@ def main(argv=None):
     hold = min(1.0, args.t_final)  # settling needs the angles in the band this long
     lqr_only = simulate(model, make_controller("lqr", model), x0=x0, t_final=args.t_final, settle_hold=hold)
     result = simulate(model, make_controller(args.controller, model), x0=x0, t_final=args.t_final,
-                      settle_hold=hold)
+                      settle_hold=hold, **SAMPLING[args.controller])
     print(f"LQR alone: {lqr_only.outcome}; {args.controller}: {result.t.size} samples over "
           f"{result.t[-1]:.2f} s, {result.outcome}, settling time {settling(result)}")
     html = args.html or ("nonlinear_controller.html" if args.no_browser else None)

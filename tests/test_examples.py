@@ -1,12 +1,10 @@
 """Every script in examples/ runs headless (--no-browser, short --t-final) and writes its page.
 
 The page must hold one keyframe per simulation sample: t_final / sample_dt + 1 = 51 for
-0.5 s at the default 0.01 s sampling (or as many as the samples printed when the run
-stops early). No meshcat server may be left running afterwards.
+0.5 s at the default 0.01 s sampling. No meshcat server may be left running afterwards.
 """
 
 import os
-import re
 import subprocess
 import sys
 from pathlib import Path
@@ -59,18 +57,14 @@ def test_example_overwrites_only_with_force(tmp_path):
     assert frames(page.read_text()) == 21
 
 
-def test_nonlinear_controller_example(tmp_path):
-    out = run_example("nonlinear_controller.py", "--no-browser", "--t-final", "0.5",
+@pytest.mark.parametrize("controller", ["mpc", "energy-lqr"])
+def test_nonlinear_controller_example(tmp_path, controller):
+    assert controller in CONTROLLERS  # registered by balance_pin.control
+    out = run_example("nonlinear_controller.py", "--no-browser", "--t-final", "0.5", "--controller", controller,
                       "--html", "nl.html", cwd=tmp_path)
-    if "energy-lqr" not in CONTROLLERS:
-        # the controller is not part of balance_pin.control yet: a clear message, input-error status
-        assert out.returncode == 2
-        assert "controller 'energy-lqr' is not available" in out.stderr
-        assert not (tmp_path / "nl.html").exists()
-        return
     assert out.returncode == 0, out.stderr
-    n = int(re.search(r"energy-lqr: (\d+) samples", out.stdout).group(1))
-    assert frames((tmp_path / "nl.html").read_text()) == n >= 2
+    assert f"{controller}: 51 samples over 0.50 s" in out.stdout
+    assert frames((tmp_path / "nl.html").read_text()) == 51
 
 
 def test_example_input_error_is_one_line(tmp_path):

@@ -5,6 +5,7 @@ fractions, the arrow tip = CoP + scale · F), Pinocchio's own geometry placement
 every keyframe of the body, and the meshcat page decoded as meshcat's JavaScript does.
 """
 
+import os
 import re
 import signal
 import socket
@@ -212,6 +213,9 @@ def test_html_written_atomically_and_only_with_force(model, tmp_path):
     assert path.read_text() == "keep me"
     to_html(fake_result(model, 0.1), model, path, force=True)
     assert "MeshCat.Viewer" in path.read_text()
+    umask = os.umask(0)
+    os.umask(umask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~umask  # as a new file, not the temp file's 0600
     assert [p.name for p in tmp_path.iterdir()] == ["run.html"]  # no temp file left
 
 

@@ -9,6 +9,7 @@ vertical reaction is not upward: the CoP marker is hidden there).
 from __future__ import annotations
 
 import html as _html
+import os
 import time
 
 import numpy as np
@@ -103,6 +104,16 @@ def load_animation(viewer, result, *, fps=None, rate=1.0, play=True, loop=True, 
     return len(s)
 
 
+def _write_page(path, page, force):
+    """Write ``page`` atomically, readable as a newly created file would be (the temp
+    file behind the atomic write is private, mode 0600; a page is meant to be shared)."""
+    path = atomic_write(path, lambda f: f.write(page), force=force)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(path, 0o666 & ~umask)
+    return path
+
+
 def _titled(page, model, outcome=None):
     """``page`` with a <title> naming the model (and the run's outcome)."""
     title = f"balance-pin: {getattr(model, 'name', 'model')}" + (f" · {outcome}" if outcome else "")
@@ -152,8 +163,7 @@ def to_html(result, model, path, fps=None, *, rate=1.0, com_trace=False, force_s
     with Viewer(model, force_scale=force_scale, quiet=True) as viewer:
         load_animation(viewer, result, fps=fps, rate=rate, play=True, loop=loop, com_trace=com_trace)
         page = viewer.static_html()
-    page = _titled(page, model, getattr(result, "outcome", None))
-    return atomic_write(path, lambda f: f.write(page), force=force)
+    return _write_page(path, _titled(page, model, getattr(result, "outcome", None)), force)
 
 
 def play(result, model, rate=1.0, *, open_browser=True, com_trace=False, force_scale=None,
@@ -228,7 +238,7 @@ def show(model, q=(0.0, 0.0), *, open_browser=True, html=None, force=False, seco
         with Viewer(model, force_scale=force_scale, quiet=True) as v:
             v.display(q)
             page = _titled(v.static_html(), model)
-        return atomic_write(path, lambda f: f.write(page), force=force)
+        return _write_page(path, page, force)
     with Viewer(model, force_scale=force_scale, open_browser=open_browser) as v:
         v.display(q)
         try:
