@@ -13,12 +13,14 @@ from .linearize import LinearSystem, linearize
 from .lqr import THESIS_Q, THESIS_R, LQRDesign, lqr
 from .model import ACTUATIONS, HIP_SPRINGS, BalanceModel
 from .models import MODELS, load
+from .result import SimulationResult
+from .simulate import simulate
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Subject", "BalanceModel", "ACTUATIONS", "HIP_SPRINGS", "MODELS", "load",
-    "LinearSystem", "linearize", "LQRDesign", "lqr", "THESIS_Q", "THESIS_R",
+    "LinearSystem", "linearize", "simulate", "SimulationResult", "LQRDesign", "lqr", "THESIS_Q", "THESIS_R",
     "absolute_to_relative", "relative_to_absolute",
     "BalancePinError", "ParameterError", "UnknownNameError", "ShapeError", "ControllabilityError",
 ]

@@ -26,6 +26,10 @@ def atomic_write(path, write, force=False, binary=False):
     try:
         with os.fdopen(fd, "wb" if binary else "w") as f:
             write(f)
+        # mkstemp creates 0600; give the file the permissions a plain open() would
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

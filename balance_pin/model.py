@@ -99,8 +99,8 @@ class BalanceModel:
 
     @property
     def total_mass(self):
-        """kg."""
-        return float(sum(I.mass for I in self.pin_model.inertias))
+        """kg, of the moving bodies (a fixed base's mass, merged into the universe body, is left out)."""
+        return float(sum(I.mass for I in self.pin_model.inertias[1:]))
 
     def options(self):
         """The options this model was loaded with (for ``load(name, **options)``)."""
