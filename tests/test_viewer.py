@@ -336,12 +336,12 @@ def test_without_meshcat_the_rest_works():
         import sys
         sys.modules["meshcat"] = None  # import meshcat -> ImportError
         import balance_pin as bp
+        import balance_pin.simulate, balance_pin.control
         from balance_pin.cli import main
-        import balance_pin.viewer as viewer
         assert main(["linearize", "--model", "thesis-case2"]) == 0
         m = bp.load("thesis-case2")
         try:
-            viewer.Viewer(m)
+            import balance_pin.viewer
         except ImportError as exc:
             print("IMPORT-ERROR:", exc)
         assert main(["view", "--model", "thesis-case2", "--no-browser", "--seconds", "0"]) == 1

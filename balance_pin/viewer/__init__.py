@@ -7,14 +7,17 @@
 - :func:`to_html` — write a page that plays the result offline from ``file://``.
 - :func:`show` — the model standing (``balance-pin view``).
 
-meshcat is imported only when one of these is used: without it they raise an
-``ImportError`` naming ``pip install meshcat`` and the rest of balance-pin works.
+Without meshcat, importing this module raises an ``ImportError`` naming
+``pip install meshcat``; nothing else in balance-pin imports it, so the rest works.
 Angle convention: the result's ``q`` and :meth:`Viewer.display` use Pinocchio's RELATIVE
 joint angles q = (θ1, θ2 - θ1) in rad. Frontal-plane camera by default: looking along
 the sagittal axis y, x (lateral lean) to the right, z up.
 """
 
 from ._meshcat import INSTALL_HINT, require_meshcat
+
+require_meshcat()  # fail here, with the install hint, rather than deep inside a call
+
 from .playback import build_animation, load_animation, play, samples_of, show, to_html
 from .scene import SceneLayout, overlay_poses
 from .server import running_servers, shutdown, start_visualizer
