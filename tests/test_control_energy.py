@@ -121,11 +121,23 @@ def test_thesis_energy_fails_in_the_5_3_scenarios(case1, variant, angles):
     # Ẽ starts far below the singular value -kd Q1/(ke det) ≈ -0.052 J
     assert T0["E_tilde"] < law.singular_energy(np.array(x0)) < 0
     assert T0["denominator"] < 0
-    r = simulate(case1, law, x0, 5.0, integrator="rk4", dt=1e-3)
+    r = simulate(case1, law, x0, 5.0, integrator="rk4", dt=1e-3, sample_dt=1e-3)
     assert r.outcome in ("fell", "diverged")
     assert r.event_time < 2.5
-    den = law.terms(r.x)["denominator"]
-    assert np.count_nonzero(np.diff(np.sign(den))) >= 1
+    T = law.terms(r.x)
+    poles = np.flatnonzero(np.diff(np.sign(T["denominator"])))
+    assert len(poles) >= 1
+    k = poles[0]
+    if variant == "printed":
+        # V̇ = -θ̇2² holds up to the pole: V never rises, Ẽ climbs towards 0 and meets
+        # the singular value first
+        assert np.diff(T["V"][:k]).max() < 1e-8
+        assert T["E_tilde"][k] == pytest.approx(law.singular_energy(r.x[k]), abs=0.05)
+    # the adaptive integrator cannot continue through the pole: the closed loop
+    # has no solution past it
+    ra = simulate(case1, law, x0, 5.0)
+    assert ra.outcome == "diverged"
+    assert ra.event_time == pytest.approx(r.t[k], abs=0.02)
 
 
 def test_thesis_energy_rejects_other_actuations():

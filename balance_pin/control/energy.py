@@ -177,7 +177,8 @@ class EnergyShapingLaw:
     ----------
     model : BalanceModel
     kE, kD, kP, kV : float
-        Gains (kE in 1/J², kD in s²·N⁻¹·m⁻¹..., chosen relative to each other; all > 0).
+        Gains, kE ≥ 0 and the others > 0. Only their ratios matter (scaling all four
+        leaves u unchanged); the gain condition compares kE·Ẽ with kD·λmin(A).
     """
 
     def __init__(self, model, kE, kD, kP, kV):
