@@ -6,8 +6,9 @@ feedback (10,201 closed-loop runs). In the same run it times, on a sample of the
 same grid points (stratified by the map's outcome, then extrapolated to all
 10,201 runs with the map's outcome counts):
 
-(a) a naive loop of ``scipy.integrate.solve_ivp`` runs (RK45, rtol 1e-6,
-    atol 1e-9, a terminal event at the fall limit) on ``pin.aba``;
+(a) a naive loop of ``scipy.integrate.solve_ivp`` runs (a terminal event at the
+    fall limit) on ``pin.aba``: RK45 with rtol 1e-6, atol 1e-9, and DOP853 with
+    rtol 1e-9, atol 1e-11 (``simulate``'s adaptive defaults);
 (b) one-run-at-a-time RK4 stepping at 1 ms with ``pin.aba`` per stage (Python loop);
 (c) the library's own ``simulate(..., integrator='rk4')`` per point (what a basin
     map of a non-linear controller costs per point).
@@ -64,7 +65,7 @@ def aba_rk4_run(model, K, x0):
     return "recovered" if ok else "not settled"
 
 
-def solve_ivp_run(model, K, x0):
+def solve_ivp_run(model, K, x0, method="RK45", rtol=1e-6, atol=1e-9):
     def rhs(t, x):
         return model.state_derivative_absolute(x, -K @ x)
 
@@ -75,7 +76,7 @@ def solve_ivp_run(model, K, x0):
         return FALL - abs(x[1])
 
     fall1.terminal = fall2.terminal = True
-    sol = solve_ivp(rhs, (0.0, T_FINAL), np.asarray(x0, float), method="RK45", rtol=1e-6, atol=1e-9,
+    sol = solve_ivp(rhs, (0.0, T_FINAL), np.asarray(x0, float), method=method, rtol=rtol, atol=atol,
                     events=[fall1, fall2])
     if sol.status == 1:
         return "fell"
@@ -169,6 +170,9 @@ def main(argv=None):
     t_ivp, ivp_cls, ivp_ok, ivp_n = extrapolate(
         "(a) naive loop of solve_ivp (RK45, rtol 1e-6, atol 1e-9, fall event) on pin.aba",
         lambda x0: solve_ivp_run(model, K, x0), args.samples)
+    t_dop, dop_cls, dop_ok, dop_n = extrapolate(
+        "(a') naive loop of solve_ivp (DOP853, rtol 1e-9, atol 1e-11, fall event) on pin.aba",
+        lambda x0: solve_ivp_run(model, K, x0, "DOP853", 1e-9, 1e-11), args.samples)
     t_aba, aba_cls, aba_ok, aba_n = extrapolate(
         "(b) one run at a time, RK4 at 1 ms with pin.aba per stage (Python loop)",
         lambda x0: aba_rk4_run(model, K, x0), args.samples)
@@ -177,17 +181,21 @@ def main(argv=None):
         lambda x0: simulate_run(model, ctrl, tuple(x0)), args.simulate_samples)
 
     print("\nratios (extrapolated loop time / best batch map time, same process):")
-    print(f"  (a) solve_ivp loop : {t_ivp / best:8.0f} x")
-    print(f"  (b) pin.aba RK4 loop: {t_aba / best:8.0f} x")
-    print(f"  (c) simulate rk4    : {t_sim / best:8.0f} x")
+    print(f"  (a) solve_ivp RK45 1e-6 loop  : {t_ivp / best:8.0f} x")
+    print(f"  (a') solve_ivp DOP853 1e-9 loop: {t_dop / best:8.0f} x")
+    print(f"  (b) pin.aba RK4 loop           : {t_aba / best:8.0f} x")
+    print(f"  (c) simulate rk4               : {t_sim / best:8.0f} x")
     if args.json:
         print(json.dumps({"runs": n_runs, "batch_best_s": best, "batch_median_s": med, "batch_first_call_s": first,
                           "recovered_fraction": bmap.recovered_fraction, "counts": counts,
-                          "solve_ivp_extrapolated_s": t_ivp, "aba_rk4_extrapolated_s": t_aba,
+                          "solve_ivp_extrapolated_s": t_ivp, "solve_ivp_dop853_extrapolated_s": t_dop,
+                          "aba_rk4_extrapolated_s": t_aba,
                           "simulate_rk4_extrapolated_s": t_sim,
-                          "ratio_solve_ivp": t_ivp / best, "ratio_aba_rk4": t_aba / best,
+                          "ratio_solve_ivp": t_ivp / best, "ratio_solve_ivp_dop853": t_dop / best,
+                          "ratio_aba_rk4": t_aba / best,
                           "ratio_simulate_rk4": t_sim / best,
-                          "sample_agreement": {"solve_ivp": [ivp_ok, ivp_n], "aba_rk4": [aba_ok, aba_n],
+                          "sample_agreement": {"solve_ivp": [ivp_ok, ivp_n], "solve_ivp_dop853": [dop_ok, dop_n],
+                                               "aba_rk4": [aba_ok, aba_n],
                                                "simulate_rk4": [sim_ok, sim_n]}}, indent=2))
     return 0
 
