@@ -202,14 +202,16 @@ def test_gain_condition_is_enforced(case2, energy_lqr):
         EnergyLQRController.from_model(bp.load("thesis-case2", hip_stiffness=2.0))
 
 
-@pytest.mark.parametrize("theta1", [0.4, 0.9])
-def test_energy_lqr_recovers_on_the_homoclinic_orbit(case2, energy_lqr, theta1):
+@pytest.mark.parametrize("theta1, sampling", [(0.4, {}), (0.9, {}),
+                                               (0.4, {"control_mode": "zoh", "control_rate": 50.0})])
+def test_energy_lqr_recovers_on_the_homoclinic_orbit(case2, energy_lqr, theta1, sampling):
     """The claim: from the homoclinic orbit's stable branch (θ2 = θ̇2 = 0,
     ½Q1θ̇1² = Q3 g (1 - cos θ1), legs moving toward upright) the energy law coasts the
-    body into the LQR region with little torque; its gain condition holds all along."""
+    body into the LQR region with little torque; its gain condition holds all along.
+    Continuous feedback and a 50 Hz zero-order hold alike."""
     Q = thesis_constants(case2)
     w = -np.sqrt(2 * Q["Q3"] * Q["g"] * (1 - np.cos(theta1)) / Q["Q1"])
-    r = simulate(case2, energy_lqr, (theta1, 0.0, w, 0.0), 5.0, integrator="rk4")
+    r = simulate(case2, energy_lqr, (theta1, 0.0, w, 0.0), 5.0, integrator="rk4", **sampling)
     assert r.outcome == "stabilized"
     assert 0.9 < energy_lqr.min_margin <= 1.0 + 1e-9
     assert energy_lqr.switches and energy_lqr.switches[0][1] == "lqr"

@@ -227,8 +227,11 @@ class MPCController(Controller):
         torque_limit : float or array_like, optional
             N·m; the solver's box bounds on u (and the output is clipped to it).
         Q, R : array_like, optional
-            Diagonal state weights on the absolute (θ1, θ2) and input weights; default
-            the thesis's (500, 6500) and R = 1 (velocities: ``velocity_weight``).
+            State weights on the absolute angles (θ1, θ2): shape (2,), or (4,) / (4, 4)
+            of which the first two diagonal entries are used (default the thesis's
+            500, 6500); input weights R, shape (nu,) or scalar (default 1).
+        velocity_weight : float
+            Weight of θ̇1 and θ̇2 in the running cost (default 1).
             The terminal cost and the fallback use the LQR designed with
             Q = diag(Q_θ, 0, 0) (the 'lqr' controller by default).
         fall_limit : float
@@ -257,7 +260,13 @@ class MPCController(Controller):
         angle_bound = 0.9 * fall_limit if angle_bound is None else check_range(
             "angle_bound", angle_bound, 1e-3, fall_limit, unit="rad")
         nu = model.nu
-        q_theta = np.diag(THESIS_Q)[:2] if Q is None else np.asarray(Q, float).reshape(-1)[:2]
+        if Q is None:
+            q_theta = np.diag(THESIS_Q)[:2]
+        else:
+            Qa = np.asarray(Q, float)
+            q_theta = (np.diag(Qa) if Qa.ndim == 2 else Qa.reshape(-1))[:2]
+            if q_theta.shape != (2,) or np.any(q_theta < 0) or not np.all(np.isfinite(q_theta)):
+                raise ParameterError(f"Q: expected two non-negative angle weights, got {Q!r}")
         Qd = np.concatenate([q_theta, [velocity_weight, velocity_weight]])
         Rd = np.ones(nu) if R is None else np.broadcast_to(np.asarray(R, float).reshape(-1), (nu,)).copy()
         lim = None
