@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import balance_pin as bp
+from balance_pin.basin import basin_map
 from balance_pin.cli import main
 from balance_pin.report.judge import SETTLING_TOL_S, judge_runs
 from balance_pin.report.runs import RunOutcome, RunSpec, execute, settling_time
@@ -78,6 +79,47 @@ def test_quick_report_states_the_diagnosed_verdicts(quick_report):
     assert v[("5.2.1", "thesis-case2")] == "partly confirmed"  # linear ok, nonlinear stabilizes
     md = (out / "report.md").read_text()
     assert "must therefore have come from Annex B2's blocks" in md
+
+
+@pytest.mark.parametrize("model", ["thesis-case2", "subject-prisms"])
+def test_quick_report_basin_table_matches_an_independent_map(quick_report, model):
+    """The basin section's LQR cells (21×21 leans over ±0.6 rad, 5 s, recovered = never fell and
+    ends with |θ| < 0.01 rad, |θ̇| < 0.05 rad/s) are an independent basin_map call's, to the printed
+    digits; the map's CSV holds the same outcomes and its PNG is linked."""
+    _, out = quick_report
+    md = (out / "report.md").read_text()
+    assert "## Basin-of-attraction maps" in md
+    assert "|θ1|, |θ2| < 0.01 rad and |θ̇1|, |θ̇2| < 0.05 rad/s" in md
+    summary = {b["key"]: b for b in json.loads((out / "summary.json").read_text())["basins"]}
+    for limit, limit_text, suffix in ((None, "none", ""), (300.0, "300 N·m", "_u300")):
+        ref = basin_map(bp.load(model), "lqr", grid=21, range_=0.6, t_final=5.0, torque_limit=limit)
+        n = int(ref.recovered.sum())
+        assert 0 < n < 441
+        row = re.search(rf"\| {model} \| {limit_text} \| ±0\.6 \| \*\*([0-9.]+) %\*\* \((\d+)/441, 21×21, ", md)
+        assert row, (model, limit_text)
+        assert row.group(1) == f"{100 * ref.recovered_fraction:.2f}" and int(row.group(2)) == n
+        key = f"basin_{model}_lqr{suffix}"
+        assert summary[key]["recovered_fraction"] == ref.recovered_fraction
+        assert summary[key]["torque_limit"] == limit
+        with open(out / "csv" / f"{key}.csv") as f:
+            rows = list(csv.DictReader(f))
+        assert len(rows) == 441 and sum(r["outcome"] == "recovered" for r in rows) == n
+        assert f"figures/{key}.png" in md and (out / "figures" / f"{key}.png").read_bytes()[:4] == b"\x89PNG"
+    # the torque limit can only shrink the LQR's basin (saturation is applied on top of u = -Kx)
+    lim = summary[f"basin_{model}_lqr_u300"]["recovered_fraction"]
+    assert lim <= summary[f"basin_{model}_lqr"]["recovered_fraction"]
+
+
+def test_existing_basin_map_needs_force(tmp_path, capsys):
+    """A basin PNG already in the folder stops the run before any work (exit 2, one line)."""
+    (tmp_path / "figures").mkdir()
+    (tmp_path / "figures" / "basin_thesis-case2_lqr.png").write_bytes(b"old")
+    capsys.readouterr()
+    assert main(["reproduce", "--out", str(tmp_path), "--quick", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "basin_thesis-case2_lqr.png" in err and "--force" in err
+    assert (tmp_path / "figures" / "basin_thesis-case2_lqr.png").read_bytes() == b"old"
+    assert not (tmp_path / "report.md").exists()
 
 
 def test_existing_output_needs_force(quick_report, capsys):

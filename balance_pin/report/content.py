@@ -14,7 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from ..control import CONTROLLERS
+from ..basin import SETTLE_ANGLE, SETTLE_RATE
 from ..models import load
+from .basins import BASIN_CONTROLLERS, BASIN_GRIDS, BASIN_MODELS, BASIN_RANGE, BASIN_T_FINAL, BASIN_TORQUE_LIMIT
 from .judge import (PEAK_TOL_ABS, PEAK_TOL_REL, SETTLING_TOL_S, VISIBLE_RAD,
                     trajectory_difference)
 from .plan import DIAGNOSIS_SCENARIOS
@@ -175,6 +177,7 @@ def build_document(rep, command="balance-pin reproduce", environment=None):
     _diagnosis(doc, rep)
     _chapter6(doc, rep)
     _sensitivity(doc, rep)
+    _basins(doc, rep)
     _method(doc, rep, command, environment or {})
     return doc
 
@@ -718,8 +721,9 @@ def _chapter6(doc, rep):
         "optional damping); an exponential law would be a new spring form.",
         "A sagittal-plane model: the URDF pipeline takes any two-link description; the anthropometric "
         "tables would need sagittal segment data.",
-        "Better nonlinear control: the energy-based controller of §4.7 and alternatives are the "
-        "subject of the nonlinear-control issue (scenarios 5.37–5.39 above run when it is available).",
+        "Better nonlinear control: the energy-based controller of §4.7 as printed is scenarios "
+        "5.37–5.39 above; what a correct energy law and an MPC recover, compared with the LQR, is in "
+        f"[the basin-of-attraction maps](#{_BASIN_ANCHOR}) below.",
     ])
 
 
@@ -769,6 +773,203 @@ def _pct(x):
 
 
 # ---------------------------------------------------------------------------------------
+_BASIN_TITLE = "Basin-of-attraction maps: from which leans each controller recovers"
+
+
+def _basin_anchor():
+    from .writer import _slug
+
+    return _slug(_BASIN_TITLE)
+
+
+_BASIN_ANCHOR = _basin_anchor()
+
+
+def _limit_text(lim):
+    return "none" if lim is None else f"{lim:g} N·m"
+
+
+def _basin_cell(b):
+    m = b.map
+    n = b.n_runs
+    cell = (f"**{100 * m.recovered_fraction:.2f} %** ({int(m.recovered.sum())}/{n}, "
+            f"{b.spec.grid}×{b.spec.grid}, {_secs(m.wall_time_s)})")
+    if b.spec.controller != "lqr" and m.lqr_recovered is not None:
+        cell += f"; LQR on this grid {100 * float(m.lqr_recovered.mean()):.2f} %"
+    return cell
+
+
+def _secs(t):
+    return f"{t:.2f} s" if t < 10 else f"{t:.0f} s"
+
+
+def _grids_text(mode):
+    return ", ".join(f"`{c}` {g}×{g}" for c, g in BASIN_GRIDS[mode].items())
+
+
+def _missing_cell(rep, controller):
+    modes = [mode for mode in ("default", "full") if controller in BASIN_GRIDS[mode]]
+    if not modes:
+        return "—"
+    if modes == ["full"]:
+        return "`--full` only"
+    return "not in `--quick`"
+
+
+def _axis_band(m):
+    """(min, max) recovered θ1 on the θ2 = 0 row (rad), or None."""
+    j = int(np.argmin(np.abs(m.theta2)))
+    if abs(m.theta2[j]) > 1e-12 or not m.recovered[:, j].any():
+        return None
+    t = m.theta1[m.recovered[:, j]]
+    return float(t.min()), float(t.max())
+
+
+def _row_width(m):
+    """Largest span (rad) of recovered initial θ1 at one initial θ2."""
+    w = 0.0
+    for j in range(m.grid):
+        t = m.theta1[m.recovered[:, j]]
+        if t.size:
+            w = max(w, float(t.max() - t.min()))
+    return w
+
+
+def _pct_runs(x):
+    return f"{100 * x:.2f} %"
+
+
+def _basins(doc, rep):
+    doc.h(1, _BASIN_TITLE)
+    doc.p(f"Initial ABSOLUTE angles (θ1, θ2) on a square grid over [−{BASIN_RANGE:g}, {BASIN_RANGE:g}] rad, "
+          f"zero initial velocity; every run is {BASIN_T_FINAL:g} s of the nonlinear Pinocchio dynamics, "
+          "fixed-step RK4 at 1 ms, the controller evaluated at every RK4 stage (continuous-time feedback; "
+          "the MPC re-solves its horizon at 50 Hz and applies the solver's local feedback between "
+          f"solves). A run is **recovered** when it never reached the fall limit (|θ1| or |θ2| = π/2) and "
+          f"ends with |θ1|, |θ2| < {SETTLE_ANGLE:g} rad and |θ̇1|, |θ̇2| < {SETTLE_RATE:g} rad/s "
+          "(`balance_pin.basin`; a final-state criterion, not the 'stabilized' of the scenario tables). "
+          f"With a torque limit every input is saturated at ±{BASIN_TORQUE_LIMIT:g} N·m by the simulator, and "
+          "`energy-lqr` and `mpc` are also designed with it (their LQR hand-over region is estimated with "
+          "the saturated LQR; the MPC's box bounds). LQR maps run on the batch engine; the others point by "
+          "point through `simulate`, on the report's worker processes. Each PNG outlines (dashed) the "
+          "region the LQR with the same limit recovers on the same grid. Wall times are the map's runs "
+          "(`BasinMap.wall_time_s`), without the controller's design and the LQR outline. Grids: "
+          f"default run {_grids_text('default')}; `--full` {_grids_text('full')}; `--quick` "
+          f"{_grids_text('quick')}. This run: {'`--quick`' if rep.quick else '`--full`' if rep.full else 'default'}.")
+    by = {(b.spec.model, b.spec.torque_limit, b.spec.controller): b for b in rep.basins}
+    if not by:
+        doc.p("(No basin maps in this run.)")
+        return
+    limits = (None, BASIN_TORQUE_LIMIT)
+    rows = []
+    for model in BASIN_MODELS:
+        for lim in limits:
+            if not any((model, lim, c) in by for c in BASIN_CONTROLLERS):
+                continue
+            rows.append([model, _limit_text(lim), f"±{BASIN_RANGE:g}"]
+                        + [_basin_cell(by[(model, lim, c)]) if (model, lim, c) in by else _missing_cell(rep, c)
+                           for c in BASIN_CONTROLLERS])
+    doc.table(["model", "torque limit", "range (rad)"] + [f"`{c}` recovered (runs, grid, wall time)"
+                                                          for c in BASIN_CONTROLLERS], rows,
+              caption="Recovered fraction of the grid of initial leans, per controller", align="lllrrr")
+    for para in _basin_findings(rep, by):
+        doc.p(para)
+    doc.p("One CSV per map, one row per initial lean (theta1_rad, theta2_rad: initial absolute angles; "
+          "outcome; event_time_s of a fall): " + ", ".join(f"[{b.spec.key}]({b.spec.csv})" for b in rep.basins)
+          + "; every map's summary (counts, settings, wall time) is in `summary.json` under `basins`.")
+    for b in rep.basins:
+        s = b.spec
+        doc.figure(s.png, f"{s.model}, {s.controller}, torque limit {_limit_text(s.torque_limit)}: "
+                   f"{s.grid}×{s.grid} initial leans, recovered {100 * b.map.recovered_fraction:.2f} % "
+                   "(dashed: the region the LQR with the same limit recovers).")
+
+
+def _basin_findings(rep, by):
+    out = []
+    lqr = [(k, b) for k, b in by.items() if k[2] == "lqr"]
+    if lqr:
+        parts = []
+        for (model, lim, _), b in lqr:
+            band = _axis_band(b.map)
+            txt = f"{model}, limit {_limit_text(lim)}: {_pct_runs(b.map.recovered_fraction)}"
+            if band:
+                txt += f" (upper body upright: θ1 from {band[0]:+.3f} to {band[1]:+.3f} rad)"
+            parts.append(txt)
+        txt = "**LQR.** " + "; ".join(parts) + "."
+        spans = all(b.map.recovered[:, 0].any() and b.map.recovered[:, -1].any() for _, b in lqr)
+        width = max(_row_width(b.map) for _, b in lqr)
+        if spans:
+            txt += (f" On every LQR map the recovered set is a slanted band that reaches both edges θ2 = "
+                    f"±{BASIN_RANGE:g} rad and, at any one θ2, spans at most {width:.3f} rad of θ1: the legs' "
+                    "lean decides, the upper body's only shifts the band.")
+        out.append(txt)
+    for ctrl in ("energy-lqr", "mpc"):
+        items = [(k, b) for k, b in by.items() if k[2] == ctrl]
+        if not items:
+            continue
+        parts = []
+        for (model, lim, _), b in items:
+            gain, loss = b.beyond_lqr()
+            n_rec = int(b.map.recovered.sum())
+            T1, T2 = np.meshgrid(b.map.theta1, b.map.theta2, indexing="ij")
+            only_origin = n_rec and np.all(np.hypot(T1, T2)[b.map.recovered] < 1e-12)
+            txt = (f"{model}, limit {_limit_text(lim)}: {_pct_runs(b.map.recovered_fraction)} "
+                   + ("(only the upright start itself) " if only_origin else "")
+                   + f"against the LQR's {_pct_runs(float(b.map.lqr_recovered.mean()))} on the same "
+                   f"{b.spec.grid}×{b.spec.grid} grid — {_pct_runs(gain)} of the grid beyond the LQR, "
+                   f"{_pct_runs(loss)} that the LQR recovers and it does not")
+            parts.append(txt)
+        if ctrl == "energy-lqr":
+            h = [b.handover for _, b in items if b.handover]
+            hand = ""
+            if h:
+                t1 = max(x["theta1_max"] for x in h)
+                t2 = max(x["theta2_max"] for x in h)
+                hand = (f" It hands over to the LQR only inside its estimate x'Sx ≤ c_in of the LQR's region, "
+                        f"which at zero velocity reaches |θ1| ≤ {t1:.3f} rad and |θ2| ≤ {t2:.3f} rad at most "
+                        "(the estimate is conservative: no sampled state of any direction, velocities "
+                        "included, below it fails).")
+            out.append("**energy-lqr.** " + "; ".join(parts) + ". From rest at a lean the body has less "
+                       "energy than upright and the law pumps the missing energy in, but E = E_top holds on "
+                       "the whole homoclinic orbit, and the law cannot tell the branch that returns to "
+                       "upright from the one that falls away from it: an energy law does not care which way "
+                       "the body falls." + hand + " What it is good for is a state on the orbit's stable "
+                       "branch (legs moving toward upright with the energy to arrive): from there it coasts "
+                       "into the LQR region with little torque (tests/test_control_energy.py), a state the "
+                       "zero-velocity map does not contain.")
+        else:
+            costs = []
+            for (model, lim, _), b in items:
+                ref = by.get((model, lim, "lqr"))
+                per_run = b.map.wall_time_s / b.n_runs
+                txt = (f"{b.map.wall_time_s:.0f} s for {b.n_runs} runs on {b.workers} processes, "
+                       f"{per_run:.2f} s of wall time per {BASIN_T_FINAL:g} s run")
+                if ref is not None and ref.map.wall_time_s > 0:
+                    ref_run = ref.map.wall_time_s / ref.n_runs
+                    txt += (f" ({per_run / ref_run:,.0f} times the LQR batch map's {1e3 * ref_run:.3f} ms per "
+                            "run on the same 2 cores)")
+                costs.append(f"{model}, limit {_limit_text(lim)}: {txt}")
+            lim_gain = [(m, b.beyond_lqr()[0]) for (m, lim, _), b in items if lim is not None]
+            with_lim = ""
+            if lim_gain and any(g > 0 for _, g in lim_gain):
+                with_lim = (f" With the {BASIN_TORQUE_LIMIT:g} N·m limit it still recovers, from starts where the "
+                            "LQR with the same limit falls, "
+                            + " and ".join(f"{_pct_runs(g)} of the grid ({m})" for m, g in lim_gain) + ".")
+            elif lim_gain:
+                with_lim = (f" With the {BASIN_TORQUE_LIMIT:g} N·m limit it recovers no start of this grid that "
+                            "the LQR with the same limit does not.")
+            out.append("**mpc.** " + "; ".join(parts) + "." + with_lim + " Its price is the computation: "
+                       + "; ".join(costs) + f". A {items[0][1].spec.grid}×{items[0][1].spec.grid} map is "
+                       "the grid these maps can afford on 2 cores; 101×101 would take about "
+                       f"{101 ** 2 / items[0][1].n_runs:.0f} times as long.")
+    if not any(k[2] == "mpc" for k in by):
+        out.append("The `mpc` maps are computed only by `balance-pin reproduce --full` (21×21): measured "
+                   "on this 2-core machine, one MPC run of 5 s costs about 0.3–1 s of CPU (falls stop "
+                   "early), so the four maps take about 10 minutes.")
+    return out
+
+
+# ---------------------------------------------------------------------------------------
 def _method(doc, rep, command, env):
     doc.h(1, "How this was computed")
     n_runs = len(rep.runs)
@@ -776,7 +977,10 @@ def _method(doc, rep, command, env):
         f"Command: `{command}`; wall time {rep.wall_time_s:.1f} s "
         f"(simulations {rep.timings.get('simulations', float('nan')):.1f} s, sensitivity "
         f"{rep.timings.get('sensitivity', float('nan')):.1f} s, figures {rep.timings.get('figures', float('nan')):.1f} s); "
-        f"{n_runs} closed-loop runs and {len(rep.sensitivity)} sensitivity variants.",
+        f"{n_runs} closed-loop runs and {len(rep.sensitivity)} sensitivity variants"
+        + (f"; basin maps {rep.timings.get('basins', float('nan')):.1f} s, "
+           f"{sum(b.n_runs for b in rep.basins)} runs in {len(rep.basins)} maps" if rep.basins else "")
+        + ".",
         "Simulator: `balance_pin.simulate.simulate`, nonlinear dynamics from Pinocchio's ABA, adaptive "
         "DOP853 (rtol 1e-9, atol 1e-11), controller evaluated at every integrator stage (continuous-time "
         "feedback, as the thesis's Simulink diagrams), samples every 0.01 s, 10 s, fall limit π/2 rad; "
@@ -839,10 +1043,20 @@ def summary(rep):
                              for (sid, g), v in rep.inertia_verdicts.items()],
         "sensitivity": [{"reference": r.case.reference, "param": r.case.param, "factor": r.case.factor,
                          "outcome": r.outcome, **r.values} for r in rep.sensitivity],
+        "basins": [_basin_dict(b) for b in rep.basins],
         "linear": {key: _linear_dict(linear_result(model, **opts))
                    for key, (label, model, opts) in (("table_5_4", LINEAR_VARIANTS[1]),
                                                      ("table_5_8", LINEAR_VARIANTS[3]))},
     }
+
+
+def _basin_dict(b):
+    gain, loss = b.beyond_lqr()
+    return {"key": b.spec.key, **b.map.summary(), "png": b.spec.png, "csv": b.spec.csv,
+            "recovered_beyond_lqr_fraction": None if math.isnan(gain) else gain,
+            "lqr_only_fraction": None if math.isnan(loss) else loss,
+            "handover": b.handover, "design_time_s": b.design_time_s, "job_wall_time_s": b.wall_time_s,
+            "workers": b.workers}
 
 
 def _linear_dict(r):

@@ -6,8 +6,10 @@ only with ``force``)::
     DIR/report.md        the report (Markdown)
     DIR/report.html      the same content, self-contained (figures embedded)
     DIR/summary.json     every run's outcome and every verdict, machine-readable
-    DIR/figures/*.png    state vs time and floor forces vs time per scenario; tornado plots
-    DIR/csv/*.csv        one time series per run (columns: SimulationResult.columns)
+    DIR/figures/*.png    state vs time and floor forces vs time per scenario; tornado plots;
+                         basin-of-attraction maps (figures/basin_*.png)
+    DIR/csv/*.csv        one time series per run (columns: SimulationResult.columns); one
+                         row per initial lean per basin map (csv/basin_*.csv)
 
 Angles are ABSOLUTE (θ1, θ2 from the upward vertical, rad); SI units.
 """
@@ -27,6 +29,7 @@ from pathlib import Path
 from ..errors import BalancePinError
 from ..io import atomic_write
 from . import content, figures
+from .basins import compute_basin, plan_basins
 from .judge import judge_inertia, judge_runs
 from .plan import plan_diagnosis_runs, plan_scenario_runs
 from .runs import execute
@@ -65,6 +68,7 @@ class Reproduction:
     wall_time_s: float = 0.0
     timings: dict = field(default_factory=dict)
     files: list = field(default_factory=list)
+    basins: list = field(default_factory=list)  # BasinResult
 
     def runs_of(self, scenario_id, label=None, system=None, specs=None):
         """RunOutcomes of a scenario (optionally one model label / system)."""
@@ -80,12 +84,14 @@ def _select(quick):
     return scenarios, models
 
 
-def planned_outputs(out_dir, specs, scenarios, references=()):
+def planned_outputs(out_dir, specs, scenarios, references=(), basins=()):
     """Paths the run will write (to refuse overwriting before any work is done)."""
     out = Path(out_dir)
     paths = [out / "report.md", out / "report.html", out / "summary.json"]
     paths += [out / "csv" / f"{s.key}.csv" for s in specs]
     paths += [out / "figures" / name for name in content.figure_names(scenarios, references)]
+    for b in basins:
+        paths += [out / b.png, out / b.csv]
     return paths
 
 
@@ -128,11 +134,13 @@ def reproduce(out_dir, *, quick=False, full=False, force=False, jobs=None, progr
         Output folder (created if missing).
     quick : bool
         Reduced set: the scenarios marked ``quick``, models thesis-case2 and
-        subject-prisms, 4 sensitivity parameters on one reference (for tests).
+        subject-prisms, 4 sensitivity parameters on one reference, LQR basin maps
+        at 21×21 only (for tests).
     full : bool
-        Also: sensitivity on thesis-case1 and subject-rods, and every scenario run
+        Also: sensitivity on thesis-case1 and subject-rods, every scenario run
         re-simulated with fixed-step RK4 (1 ms) to show the outcomes do not depend
-        on the integrator.
+        on the integrator, and the MPC basin maps (energy-lqr's at 21×21 instead of
+        11×11); see :mod:`.basins`.
     force : bool
         Overwrite existing output files.
     jobs : int, optional
@@ -167,7 +175,9 @@ def reproduce(out_dir, *, quick=False, full=False, force=False, jobs=None, progr
         cases = plan_cases(references={first: REFERENCES[first]}, parameters=QUICK_PARAMETERS)
     else:
         cases = plan_cases(references=refs, parameters=tuple(PARAMETERS))
-    existing = [p for p in planned_outputs(out, all_specs, scenarios, tuple(refs)) if p.exists()]
+    basin_specs = plan_basins(quick=quick, full=full)
+    existing = [p for p in planned_outputs(out, all_specs, scenarios, tuple(refs), basin_specs)
+                if p.exists()]
     if existing and not force:
         more = f" (and {len(existing) - 1} more)" if len(existing) > 1 else ""
         raise FileExistsError(f"{existing[0]} exists{more}; pass --force to overwrite")
@@ -177,7 +187,7 @@ def reproduce(out_dir, *, quick=False, full=False, force=False, jobs=None, progr
     jobs = jobs or max(1, min(2, os.cpu_count() or 1))
     n_fig = len(content.figure_names(scenarios, tuple(refs)))
     timings = {}
-    with tqdm(total=len(all_specs) + len(cases) + n_fig + 1, desc="reproduce", unit="task",
+    with tqdm(total=len(all_specs) + len(cases) + n_fig + len(basin_specs) + 1, desc="reproduce", unit="task",
               disable=not progress, file=sys.stderr, dynamic_ncols=True) as bar:
         t0 = time.perf_counter()
         outcomes = _pool_map(_Execute(str(out / "csv"), force), all_specs, jobs, bar)
@@ -196,6 +206,12 @@ def reproduce(out_dir, *, quick=False, full=False, force=False, jobs=None, progr
         names = _pool_map(figures.Render(str(out / "figures"), force), content.figure_jobs(rep), jobs, bar)
         rep.files += [f"figures/{n}" for n in names]
         timings["figures"] = time.perf_counter() - t0
+        # last: the LQR maps start the batch engine's OpenMP threads in this process,
+        # after which the fork pools above would be unsafe
+        t0 = time.perf_counter()
+        rep.basins = _basin_maps(basin_specs, out, force, jobs, bar)
+        rep.files += [p for b in rep.basins for p in (b.spec.png, b.spec.csv)]
+        timings["basins"] = time.perf_counter() - t0
         rep.wall_time_s = time.perf_counter() - t_start
         doc = content.build_document(rep, command=command, environment=_environment(jobs))
         atomic_write(out / "report.md", lambda f: f.write(doc.markdown()), force=force)
@@ -205,6 +221,28 @@ def reproduce(out_dir, *, quick=False, full=False, force=False, jobs=None, progr
         bar.update(1)
     rep.wall_time_s = time.perf_counter() - t_start
     return rep
+
+
+def _basin_maps(specs, out, force, jobs, bar):
+    """Compute and write every basin map (PNG in figures/, CSV in csv/).
+
+    The point-by-point controllers share one 'forkserver' process pool of ``jobs``
+    workers (``fork`` is unsafe once numba's OpenMP threads exist).
+    """
+    from contextlib import nullcontext
+
+    from ..sweep import local_executor
+
+    parallel = jobs > 1 and any(s.controller != "lqr" for s in specs)
+    results = []
+    with (local_executor(jobs) if parallel else nullcontext()) as pool:
+        for spec in specs:
+            res = compute_basin(spec, executor=pool, workers=jobs if pool is not None else None)
+            res.map.to_png(out / spec.png, force=force)
+            res.map.to_csv(out / spec.csv, force=force)
+            results.append(res)
+            bar.update(1)
+    return results
 
 
 def _judge_all(scenarios, specs, runs, models):
