@@ -92,8 +92,9 @@ class BasinResult:
     map : BasinMap
     handover : dict or None
         For supervised controllers (energy-lqr, mpc): the LQR hand-over level
-        ``c_in`` of x'Sx and the largest |θ1|, |θ2| (rad) of the hand-over set at
-        zero velocity, ``theta1_max``, ``theta2_max``.
+        ``c_in`` of x'Sx, the largest |θ1|, |θ2| (rad) of the hand-over set at
+        zero velocity, ``theta1_max``, ``theta2_max``, and how many of the map's
+        starts lie in it, ``grid_starts_inside``.
     wall_time_s : float
         The whole job, s: controller design, the map's runs (``map.wall_time_s``)
         and the LQR comparison outline.
@@ -131,15 +132,18 @@ def plan_basins(quick=False, full=False):
             for ctrl in BASIN_CONTROLLERS if ctrl in grids]
 
 
-def _handover(ctrl):
+def _handover(ctrl, spec):
     sup = getattr(ctrl, "supervisor", None)
     if sup is None:
         return None
     A = np.asarray(sup.S, float)[:2, :2]  # zero velocity: x'Sx = θ'S_θθ θ
     Ainv = np.linalg.inv(A)
+    axis = np.linspace(-spec.range, spec.range, spec.grid)
+    T = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1)
+    inside = np.einsum("...i,ij,...j->...", T, A, T) <= sup.c_in
     # the largest |θ_i| on {θ'Aθ ≤ c} is sqrt(c (A⁻¹)_ii)
     return {"c_in": float(sup.c_in), "theta1_max": float(math.sqrt(sup.c_in * Ainv[0, 0])),
-            "theta2_max": float(math.sqrt(sup.c_in * Ainv[1, 1]))}
+            "theta2_max": float(math.sqrt(sup.c_in * Ainv[1, 1])), "grid_starts_inside": int(inside.sum())}
 
 
 def compute_basin(spec, executor=None, workers=None):
@@ -171,7 +175,7 @@ def compute_basin(spec, executor=None, workers=None):
     if spec.controller != "lqr":
         ctrl = make_controller(spec.controller, model, **opts)
         design = time.perf_counter() - t0
-        handover = _handover(ctrl)
+        handover = _handover(ctrl, spec)
         try:
             # a controller that pickles is designed once and shipped to the workers;
             # otherwise (crocoddyl's MPC) each worker chunk designs its own from the name

@@ -913,23 +913,28 @@ def _basin_findings(rep, by):
             n_rec = int(b.map.recovered.sum())
             T1, T2 = np.meshgrid(b.map.theta1, b.map.theta2, indexing="ij")
             only_origin = n_rec and np.all(np.hypot(T1, T2)[b.map.recovered] < 1e-12)
+            band = _axis_band(b.map) if ctrl == "mpc" else None
             txt = (f"{model}, limit {_limit_text(lim)}: {_pct_runs(b.map.recovered_fraction)} "
                    + ("(only the upright start itself) " if only_origin else "")
+                   + (f"(upper body upright: θ1 from {band[0]:+.3f} to {band[1]:+.3f} rad) " if band else "")
                    + f"against the LQR's {_pct_runs(float(b.map.lqr_recovered.mean()))} on the same "
                    f"{b.spec.grid}×{b.spec.grid} grid — {_pct_runs(gain)} of the grid beyond the LQR, "
                    f"{_pct_runs(loss)} that the LQR recovers and it does not")
             parts.append(txt)
         if ctrl == "energy-lqr":
-            h = [b.handover for _, b in items if b.handover]
+            h = [b for _, b in items if b.handover]
             hand = ""
             if h:
-                t1 = max(x["theta1_max"] for x in h)
-                t2 = max(x["theta2_max"] for x in h)
-                hand = (f" It hands over to the LQR only inside its estimate x'Sx ≤ c_in of the LQR's region, "
-                        f"which at zero velocity reaches |θ1| ≤ {t1:.3f} rad and |θ2| ≤ {t2:.3f} rad at most "
-                        "(the estimate is conservative: no sampled state of any direction, velocities "
-                        "included, below it fails).")
-            out.append("**energy-lqr.** " + "; ".join(parts) + ". From rest at a lean the body has less "
+                t1 = max(b.handover["theta1_max"] for b in h)
+                t2 = max(b.handover["theta2_max"] for b in h)
+                ins = sorted({b.handover["grid_starts_inside"] for b in h})
+                hand = (f" Second, it hands over to the LQR only inside its estimate x'Sx ≤ c_in of the LQR's "
+                        f"region, which at zero velocity reaches |θ1| ≤ {t1:.3f} rad and |θ2| ≤ {t2:.3f} rad "
+                        "at most (the estimate is conservative: no sampled state of any direction, velocities "
+                        f"included, below it fails); {' or '.join(map(str, ins))} of the "
+                        f"{h[0].n_runs} starts lie inside it, so every other start begins under the energy law, "
+                        "including the leans the LQR alone recovers.")
+            out.append("**energy-lqr.** " + "; ".join(parts) + (". First, f" if hand else ". F") + "rom rest at a lean the body has less "
                        "energy than upright and the law pumps the missing energy in, but E = E_top holds on "
                        "the whole homoclinic orbit, and the law cannot tell the branch that returns to "
                        "upright from the one that falls away from it: an energy law does not care which way "
@@ -940,15 +945,16 @@ def _basin_findings(rep, by):
         else:
             costs = []
             for (model, lim, _), b in items:
-                ref = by.get((model, lim, "lqr"))
                 per_run = b.map.wall_time_s / b.n_runs
-                txt = (f"{b.map.wall_time_s:.0f} s for {b.n_runs} runs on {b.workers} processes, "
-                       f"{per_run:.2f} s of wall time per {BASIN_T_FINAL:g} s run")
-                if ref is not None and ref.map.wall_time_s > 0:
-                    ref_run = ref.map.wall_time_s / ref.n_runs
-                    txt += (f" ({per_run / ref_run:,.0f} times the LQR batch map's {1e3 * ref_run:.3f} ms per "
-                            "run on the same 2 cores)")
-                costs.append(f"{model}, limit {_limit_text(lim)}: {txt}")
+                costs.append(f"{model}, limit {_limit_text(lim)}: {b.map.wall_time_s:.0f} s for {b.n_runs} runs "
+                             f"on {b.workers} processes, {per_run:.2f} s of wall time per {BASIN_T_FINAL:g} s run")
+            lqr_time = sum(b.map.wall_time_s for _, b in lqr)
+            lqr_runs = sum(b.n_runs for _, b in lqr)
+            if lqr_time > 0:
+                mpc_run = sum(b.map.wall_time_s for _, b in items) / sum(b.n_runs for _, b in items)
+                ref_run = lqr_time / lqr_runs
+                costs.append(f"on average {mpc_run / ref_run:,.0f} times the LQR batch maps' "
+                             f"{1e3 * ref_run:.3f} ms of wall time per run on the same machine")
             lim_gain = [(m, b.beyond_lqr()[0]) for (m, lim, _), b in items if lim is not None]
             with_lim = ""
             if lim_gain and any(g > 0 for _, g in lim_gain):
@@ -963,9 +969,12 @@ def _basin_findings(rep, by):
                        "the grid these maps can afford on 2 cores; 101×101 would take about "
                        f"{101 ** 2 / items[0][1].n_runs:.0f} times as long.")
     if not any(k[2] == "mpc" for k in by):
-        out.append("The `mpc` maps are computed only by `balance-pin reproduce --full` (21×21): measured "
-                   "on this 2-core machine, one MPC run of 5 s costs about 0.3–1 s of CPU (falls stop "
-                   "early), so the four maps take about 10 minutes.")
+        out.append("The `mpc` maps are computed only by `balance-pin reproduce --full`, at 21×21: in a "
+                   "`--full` run measured on this 2-core machine during development, the four MPC maps took "
+                   "692 s (113–254 s each on 2 processes, 0.26–0.58 s of wall time per 5 s run; slower with "
+                   "the torque limit, where the solver iterates more), within the budget of about 15 minutes "
+                   "chosen for them, and recovered 19.7–22.9 % of the grid against the LQR's 12.5–15.6 % "
+                   "on the same grid (the whole `--full` run: 16 minutes).")
     return out
 
 
