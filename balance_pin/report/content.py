@@ -855,7 +855,8 @@ def _basins(doc, rep):
           "region the LQR with the same limit recovers on the same grid. Wall times are the map's runs "
           "(`BasinMap.wall_time_s`), without the controller's design and the LQR outline. Grids: "
           f"default run {_grids_text('default')}; `--full` {_grids_text('full')}; `--quick` "
-          f"{_grids_text('quick')}. This run: {'`--quick`' if rep.quick else '`--full`' if rep.full else 'default'}.")
+          f"{_grids_text('quick')}. This run: "
+          + ("`--quick`." if rep.quick else "`--full`." if rep.full else "default."))
     by = {(b.spec.model, b.spec.torque_limit, b.spec.controller): b for b in rep.basins}
     if not by:
         doc.p("(No basin maps in this run.)")
@@ -934,9 +935,9 @@ def _basin_findings(rep, by):
                         f"included, below it fails); {' or '.join(map(str, ins))} of the "
                         f"{h[0].n_runs} starts lie inside it, so every other start begins under the energy law, "
                         "including the leans the LQR alone recovers.")
-            out.append("**energy-lqr.** " + "; ".join(parts) + (". First, f" if hand else ". F") + "rom rest at a lean the body has less "
-                       "energy than upright and the law pumps the missing energy in, but E = E_top holds on "
-                       "the whole homoclinic orbit, and the law cannot tell the branch that returns to "
+            out.append("**energy-lqr.** " + "; ".join(parts) + (". First, f" if hand else ". F")
+                       + "rom rest at a lean the body has less energy than upright and the law pumps the "
+                       "missing energy in, but E = E_top holds on the whole homoclinic orbit, and the law cannot tell the branch that returns to "
                        "upright from the one that falls away from it: an energy law does not care which way "
                        "the body falls." + hand + " What it is good for is a state on the orbit's stable "
                        "branch (legs moving toward upright with the energy to arrive): from there it coasts "

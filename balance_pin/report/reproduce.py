@@ -210,7 +210,7 @@ def reproduce(out_dir, *, quick=False, full=False, force=False, jobs=None, progr
         # after which the fork pools above would be unsafe
         t0 = time.perf_counter()
         rep.basins = _basin_maps(basin_specs, out, force, jobs, bar)
-        rep.files += [p for b in rep.basins for p in (b.spec.png, b.spec.csv)]
+        rep.files += [b.spec.png for b in rep.basins]  # figures only, as above
         timings["basins"] = time.perf_counter() - t0
         rep.wall_time_s = time.perf_counter() - t_start
         doc = content.build_document(rep, command=command, environment=_environment(jobs))
