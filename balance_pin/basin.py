@@ -291,6 +291,10 @@ def basin_map(model, controller_name="lqr", grid=101, range_=0.6, t_final=5.0, t
     if fall_limit is not None and range_ >= fall_limit:
         raise ParameterError(f"range must be below fall_limit = {fall_limit:g} rad, got {range_:g} rad")
     controller = controller_name
+    if isinstance(controller, str):
+        from .control import with_torque_limit
+
+        controller_options = with_torque_limit(controller, controller_options, torque_limit)
     ctrl, name = _resolve_controller(controller, model, controller_options)
     T1, T2 = np.meshgrid(axis, axis, indexing="ij")
     x0s = np.column_stack([T1.ravel(), T2.ravel(), np.zeros(T1.size), np.zeros(T1.size)])

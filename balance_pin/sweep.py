@@ -103,7 +103,7 @@ def run_scenario(scenario):
         recovered_fraction and the counts of each outcome.
     """
     from .basin import basin_map, classify
-    from .control import make_controller
+    from .control import make_controller, with_torque_limit
     from .models import load
     from .simulate import simulate
 
@@ -136,7 +136,7 @@ def run_scenario(scenario):
     if s.get("push_force") is not None:
         p = {k: s.get(k, d) for k, d in _PUSH.items()}
         pushes.append((p["push_force"], p["push_start"], p["push_duration"], p["push_height"], p["push_link"]))
-    ctrl = make_controller(ctrl_name, model, **ctrl_opts)
+    ctrl = make_controller(ctrl_name, model, **with_torque_limit(ctrl_name, ctrl_opts, sim.get("torque_limit")))
     r = simulate(model, ctrl, x0=x0, torque_pulses=pulses, pushes=pushes, **sim)
     nan = math.nan
     return {

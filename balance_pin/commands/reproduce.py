@@ -20,10 +20,12 @@ def add_parser(sub):
     g = p.add_mutually_exclusive_group()
     g.add_argument("--quick", action="store_true",
                    help="reduced set (a few scenarios, thesis-case2 and subject-prisms, 4 sensitivity "
-                        "parameters): for tests")
+                        "parameters, LQR basin maps at 21x21): for tests")
     g.add_argument("--full", action="store_true",
-                   help="also sensitivity on thesis-case1 and subject-rods and an RK4 re-run of every "
-                        "scenario (integrator cross-check)")
+                   help="also sensitivity on thesis-case1 and subject-rods, an RK4 re-run of every "
+                        "scenario (integrator cross-check), and the MPC and energy-lqr basin maps at "
+                        "21x21 (about 16 minutes on 2 cores; the default run has LQR maps at 101x101 "
+                        "and energy-lqr at 11x11)")
     p.add_argument("--jobs", type=int, default=None, metavar="N",
                    help="worker processes (default min(2, CPUs))")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -45,7 +47,8 @@ def run(args):
     refuted = sum(1 for v in rep.verdicts.values() if v.status == "refuted")
     partly = sum(1 for v in rep.verdicts.values() if v.status == "partly confirmed")
     print(f"wrote {rep.out_dir}/report.md, report.html, summary.json, {len(rep.files)} figures, "
-          f"{sum(1 for o in rep.runs.values() if o.csv)} CSV files in {rep.wall_time_s:.1f} s")
+          f"{sum(1 for o in rep.runs.values() if o.csv) + len(rep.basins)} CSV files "
+          f"in {rep.wall_time_s:.1f} s")
     print(f"claims x models: {confirmed} confirmed, {partly} partly, {refuted} refuted "
           f"(of {len(rep.verdicts)} judged; see report.md)")
     return 0

@@ -139,12 +139,15 @@ def _check_outputs(args):
 
 
 def _controller(args, model):
-    from ..control import make_controller
+    from ..control import make_controller, with_torque_limit
 
     if args.controller == "lqr":
         Q, R = lqr_weights(args, model.nu)
         return make_controller("lqr", model, Q=Q, R=R)
-    return make_controller(args.controller, model)
+    limit = None
+    if args.torque_limit is not None:
+        limit = args.torque_limit[0] if len(args.torque_limit) == 1 else args.torque_limit
+    return make_controller(args.controller, model, **with_torque_limit(args.controller, {}, limit))
 
 
 def run(args):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 
 from ..errors import UnknownNameError
@@ -27,6 +29,21 @@ def make_controller(name, model, **options):
     if name not in CONTROLLERS:
         raise UnknownNameError(f"unknown controller {name!r}; valid controllers: {', '.join(CONTROLLERS)}")
     return CONTROLLERS[name](model, **options)
+
+
+def with_torque_limit(name, options, torque_limit):
+    """``options`` plus ``torque_limit`` if controller ``name`` designs with one.
+
+    Controllers that plan with the input bounds (e.g. 'mpc', 'energy-lqr') take a
+    ``torque_limit`` option; the simulator's saturation alone would leave them
+    planning for torques they cannot get. Others (e.g. 'lqr') get ``options`` unchanged.
+    """
+    options = dict(options or {})
+    if torque_limit is None or "torque_limit" in options or name not in CONTROLLERS:
+        return options
+    if "torque_limit" in inspect.signature(CONTROLLERS[name]).parameters:
+        options["torque_limit"] = torque_limit
+    return options
 
 
 class Controller:
