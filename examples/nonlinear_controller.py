@@ -14,31 +14,25 @@ example runs a nonlinear controller from balance_pin.control instead:
     python examples/nonlinear_controller.py --controller energy-lqr
 """
 
-import argparse
 import sys
 
 import balance_pin as bp
 from balance_pin.control import CONTROLLERS, make_controller
 from balance_pin.simulate import simulate
-from balance_pin.viewer import play, to_html
+
+from _common import parser, run, settling, show
+
+T_FINAL = 8.0  # s
 
 NONLINEAR = ("mpc", "energy-lqr")
 #: How each controller runs: the MPC is a sampled controller (as in tests/test_control_mpc.py).
 SAMPLING = {"mpc": dict(integrator="rk4", control_mode="zoh", control_rate=50.0), "energy-lqr": {}}
 
 
-def settling(result):
-    return "n/a" if result.settling_time is None else f"{result.settling_time:.2f} s"
-
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = parser(__doc__, __file__, t_final=T_FINAL)
     p.add_argument("--controller", choices=NONLINEAR, default="mpc", help="default mpc")
-    p.add_argument("--t-final", type=float, default=8.0, help="simulated time, s (default 8)")
-    p.add_argument("--no-browser", action="store_true", help="no live viewer: only write the HTML page")
-    p.add_argument("--html", default=None, help="write the page here (default nonlinear_controller.html with --no-browser)")
-    p.add_argument("--force", action="store_true", help="overwrite an existing HTML file")
-    p.add_argument("--rate", type=float, default=1.0, help="playback speed, times real time (default 1)")
     args = p.parse_args(argv)
 
     if args.controller not in CONTROLLERS:
@@ -53,16 +47,9 @@ def main(argv=None):
                       settle_hold=hold, **SAMPLING[args.controller])
     print(f"LQR alone: {lqr_only.outcome}; {args.controller}: {result.t.size} samples over "
           f"{result.t[-1]:.2f} s, {result.outcome}, settling time {settling(result)}")
-    html = args.html or ("nonlinear_controller.html" if args.no_browser else None)
-    if html:
-        print(f"wrote {to_html(result, model, html, rate=args.rate, com_trace=True, force=args.force)}")
-    if not args.no_browser:
-        play(result, model, rate=args.rate, com_trace=True)
+    show(result, model, args, __file__)
     return 0
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main())
-    except (ValueError, FileExistsError) as exc:  # balance-pin's input errors are ValueErrors
-        sys.exit(f"error: {exc}")
+    run(main)

@@ -10,29 +10,20 @@ the floor forces plausible at this lean (Figs. 5.17-5.18).
     python examples/subject_height_mass.py --no-browser    # writes subject_height_mass.html
 """
 
-import argparse
-import sys
-
 import balance_pin as bp
 from balance_pin.control import make_controller
 from balance_pin.simulate import simulate
-from balance_pin.viewer import play, to_html
 
+from _common import parser, run, settling, show
 
-def settling(result):
-    return "n/a" if result.settling_time is None else f"{result.settling_time:.2f} s"
+T_FINAL = 6.0  # s
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = parser(__doc__, __file__, t_final=T_FINAL)
     p.add_argument("--height", type=float, default=1.50, help="body height, m (default 1.50)")
     p.add_argument("--mass", type=float, default=45.0, help="body mass, kg (default 45)")
     p.add_argument("--inertia", choices=("rods", "prisms"), default="prisms", help="inertia case (default prisms)")
-    p.add_argument("--t-final", type=float, default=6.0, help="simulated time, s (default 6)")
-    p.add_argument("--no-browser", action="store_true", help="no live viewer: only write the HTML page")
-    p.add_argument("--html", default=None, help="write the page here (default subject_height_mass.html with --no-browser)")
-    p.add_argument("--force", action="store_true", help="overwrite an existing HTML file")
-    p.add_argument("--rate", type=float, default=1.0, help="playback speed, times real time (default 1)")
     args = p.parse_args(argv)
 
     model = bp.load("subject", height_m=args.height, mass_kg=args.mass, inertia=args.inertia)
@@ -41,16 +32,9 @@ def main(argv=None):
                       settle_hold=min(1.0, args.t_final))
     print(f"{model.subject}: {result.t.size} samples over {result.t[-1]:.2f} s: {result.outcome}, "
           f"settling time {settling(result)}, CoP within the feet: {bool(result.feasibility.cop_inside.all())}")
-    html = args.html or ("subject_height_mass.html" if args.no_browser else None)
-    if html:
-        print(f"wrote {to_html(result, model, html, rate=args.rate, com_trace=True, force=args.force)}")
-    if not args.no_browser:
-        play(result, model, rate=args.rate, com_trace=True)
+    show(result, model, args, __file__)
     return 0
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main())
-    except (ValueError, FileExistsError) as exc:  # balance-pin's input errors are ValueErrors
-        sys.exit(f"error: {exc}")
+    run(main)

@@ -15,7 +15,7 @@ from balance_pin.control import CONTROLLERS
 from meshcat_page import page_animation, tagged_meshcat_servers
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
-SCRIPTS = sorted(p.name for p in EXAMPLES.glob("*.py"))
+SCRIPTS = sorted(p.name for p in EXAMPLES.glob("*.py") if not p.name.startswith("_"))
 
 
 def run_example(name, *args, cwd):
