@@ -27,6 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import BalancePinError, ShapeError, check_range
+from .anthropometry import BREADTH_FRACTIONS
 from .perturbations import floor_axes
 
 __all__ = ["FloorForces", "Feasibility", "floor_forces", "feasibility", "center_of_pressure",
@@ -34,8 +35,9 @@ __all__ = ["FloorForces", "Feasibility", "floor_forces", "feasibility", "center_
 
 #: Default static friction coefficient between feet and floor.
 DEFAULT_MU = 0.8
-#: Hip breadth as a fraction of body height (Winter, Fig. 4.1): the default stance width.
-HIP_BREADTH_FRACTION = 0.191
+#: Hip breadth as a fraction of body height (Drillis & Contini via Winter, Fig. 4.1): the
+#: default stance width; the value lives in the anthropometric table.
+HIP_BREADTH_FRACTION = BREADTH_FRACTIONS["hip"].value
 
 
 @dataclass
