@@ -95,15 +95,30 @@ def verdict(model, t, X, U, t_final, h):
     return settled, fe.all_feasible
 
 
+#: Controllers built once per process and configuration and reset between cells. The
+#: box-FDDP ``mpc`` estimates its LQR hand-over region at construction (2000 batch runs of
+#: 5 s, seed 0: deterministic): 5–9 s per cell on the loaded machine, against 0.1 s for a
+#: cell that stops at t = 0 — that construction was most of the cost of a 21×21 mpc map.
+#: ``reset()`` clears every per-run state of these (plans, warm start, supervisor).
+REUSE = ("mpc",)
+_BUILT = {}
+
+
 def _make(model, name, tau, lim):
-    return make_feasible_controller(model, name, tau, lim)
+    if name not in REUSE:
+        return make_feasible_controller(model, name, tau, lim)
+    key = (model.spec, name, float(tau), tuple(float(v) for v in lim))
+    if key not in _BUILT:
+        _BUILT[key] = make_feasible_controller(model, name, tau, lim)
+    return _BUILT[key]
 
 
 def run_cell(model, name, tau, x0, t_final=5.0, h=0.005, lim=(150.0, 150.0)):
     """One run through the library (:func:`balance_pin.report.feasible_findings.feasible_run`:
     ``simulate(..., integrator='rk4', dt=h, control_mode='zoh', control_rate=50,
     torque_limit=lim, delay=tau)``); x0 ABSOLUTE (rad, rad/s). Returns (result, controller)."""
-    return feasible_run(model, name, tau, x0, lim, t_final, h)
+    c = _make(model, name, tau, lim) if name in REUSE else None
+    return feasible_run(model, name, tau, x0, lim, t_final, h, controller=c)
 
 
 def cell_record(r, c):

@@ -54,7 +54,7 @@ def make_feasible_controller(model, name, delay, torque_limit=TORQUE_LIMIT):
     return make_controller(name, model, **opts)
 
 
-def feasible_run(model, name, delay, x0, torque_limit=TORQUE_LIMIT, t_final=T_FINAL, dt=STEP):
+def feasible_run(model, name, delay, x0, torque_limit=TORQUE_LIMIT, t_final=T_FINAL, dt=STEP, controller=None):
     """One run of the study through :func:`balance_pin.simulate`.
 
     ``simulate(model, controller, x0, t_final, integrator='rk4', dt=dt,
@@ -63,13 +63,16 @@ def feasible_run(model, name, delay, x0, torque_limit=TORQUE_LIMIT, t_final=T_FI
     ``result.feasible_recovery`` (stabilized AND unilateral, friction, CoP and torque
     held at every integrator step) is the study's.
 
+    ``controller``, if given, is one built by :func:`make_feasible_controller` with the
+    same ``name``, ``delay`` and ``torque_limit`` (reused: ``simulate`` resets it).
+
     Returns
     -------
     (SimulationResult, Controller)
     """
     from ..sim.simulate import simulate  # noqa: PLC0415
 
-    c = make_feasible_controller(model, name, delay, torque_limit)
+    c = make_feasible_controller(model, name, delay, torque_limit) if controller is None else controller
     r = simulate(model, c, x0=np.asarray(x0, float), t_final=t_final, integrator="rk4", dt=dt,
                  control_mode="zoh", control_rate=RATE, torque_limit=tuple(torque_limit), delay=float(delay))
     return r, c
