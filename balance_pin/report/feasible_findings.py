@@ -23,7 +23,8 @@ import numpy as np
 from .. import glossary as G
 
 __all__ = ["DATA_DIR", "BODIES", "GRID", "TORQUE_LIMIT", "CONFIGS", "feasible_run", "make_feasible_controller",
-           "FeasibleFindings", "feasible_findings", "recheck_cells", "draw_feasible_figures", "load_body"]
+           "FeasibleFindings", "feasible_findings", "recheck_cells", "draw_feasible_figures", "load_body", "load_push",
+           "basin_files", "push_files", "merged_results", "PushPoint", "PushCurve"]
 
 #: docs/data of the checkout (an installed package without the repository has no data).
 DATA_DIR = Path(__file__).resolve().parents[2] / "docs" / "data"
@@ -95,6 +96,8 @@ class ControllerBasin:
     disagreements: int  # cells where the fast screen and simulate's verdict differ
     wall_time_s: float
     runs: int
+    file: str = ""  # the docs/data file the entry was read from
+    command: str | None = None  # the entry's own command, if the bench stored it
 
 
 @dataclasses.dataclass(frozen=True)
@@ -111,22 +114,48 @@ class BodyFeasible:
     reference_solves: int | None
     reference_command: str | None
     reference_created: str | None
-    basins: tuple  # ControllerBasin
+    basins: tuple  # ControllerBasin, in the order of CONFIGS
     command: str | None
     created: str | None
     files: tuple
+    not_measured: tuple = ()  # configurations of CONFIGS with no map for this body
+    sources: tuple = ()  # (file, command, created) of every basin file read
+
+
+@dataclasses.dataclass(frozen=True)
+class PushPoint:
+    """One bisection result: the largest feasible impulse found, N·s, on [0, j_max] N·s
+    with ``steps`` halvings (the lower end of a j_max / 2**steps bracket)."""
+
+    value: float  # N·s
+    j_max: float  # N·s
+    steps: int
+    file: str
+
+    @property
+    def resolution(self):
+        """N·s, the width of the final bracket."""
+        return self.j_max / 2 ** self.steps
+
+    @property
+    def at_top(self):
+        """Every halving succeeded: the value is only a lower bound (the bracket's top)."""
+        return self.value >= self.j_max - self.resolution - 1e-9
 
 
 @dataclasses.dataclass(frozen=True)
 class PushCurve:
     model: str
     heights_m: tuple
-    curves: dict  # config -> tuple of N·s
-    command: str | None
-    created: str | None
+    points: dict  # config -> tuple (per height) of PushPoint or None (not measured)
+    sources: tuple  # (file, command, created, j_max N·s, steps) of every push file read
     identity_error: float | None  # max relative error of the impulse-energy identity
-    j_max: float = 200.0  # N·s, upper end of the bisection
-    steps: int = 7  # halvings
+    not_measured: tuple = ()  # configurations of CONFIGS with no push at any height
+
+    @property
+    def curves(self):
+        """config -> tuple of N·s (None where not measured)."""
+        return {k: tuple(None if p is None else p.value for p in v) for k, v in self.points.items()}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -152,6 +181,7 @@ class FeasibleFindings:
     figures: tuple  # file names in figures/
     data_dir: str
     missing: tuple  # data files not found
+    models: tuple = BODIES  # the bodies the study covers (a body without data is "not measured")
 
     @property
     def stale(self):
@@ -167,21 +197,55 @@ def _grid(rows):
     return tuple(tuple(bool(v) for v in row) for row in rows)
 
 
-def load_body(model, grid=GRID, data_dir=DATA_DIR):
-    """:class:`BodyFeasible` of ``model`` from docs/data (None if the basin file is missing)."""
+#: Keys two basin files must share to be read as one map.
+_SAME_GRID = ("model", "grid", "range", "torque_limit", "t_final", "h")
+
+
+def basin_files(model, grid=GRID, data_dir=DATA_DIR):
+    """The basin files of ``model`` on ``grid``: ``basins-<model>-<g>x<g>.json`` first, then
+    every ``basins-<model>-<g>x<g>-<part>.json`` (e.g. ``-mpc``: maps measured apart and
+    merged here), by name. A configuration in several files is read from the first."""
     data_dir = Path(data_dir)
-    bp_ = data_dir / f"basins-{model}-{grid}x{grid}.json"
+    main = data_dir / f"basins-{model}-{grid}x{grid}.json"
+    parts = sorted(data_dir.glob(f"basins-{model}-{grid}x{grid}-*.json"))
+    return [f for f in [main] + parts if f.exists()]
+
+
+def merged_results(model, grid=GRID, data_dir=DATA_DIR):
+    """(header, {config: (entry, file name)}) of every basin file of ``model`` on ``grid``
+    (:func:`basin_files`); the header is the first file's. A file on another grid, range,
+    torque limit, duration or step than the first is refused (ValueError naming both)."""
+    header, results = None, {}
+    for f in basin_files(model, grid, data_dir):
+        d = _read(f)
+        if header is None:
+            header = dict(d, file=f.name)
+        elif any(d[k] != header[k] for k in _SAME_GRID):
+            diff = {k: (header[k], d[k]) for k in _SAME_GRID if d[k] != header[k]}
+            raise ValueError(f"{f.name} and {header['file']} are not the same map (differ in {diff})")
+        for cfg, e in d["results"].items():
+            results.setdefault(cfg, (e, f.name))
+    return header, results
+
+
+def load_body(model, grid=GRID, data_dir=DATA_DIR):
+    """:class:`BodyFeasible` of ``model`` from docs/data: every basin file of the body on
+    ``grid`` (:func:`basin_files`) and its reference set; None if neither exists. Fractions
+    are recomputed here from the cells (a controller's feasible cells inside the reference
+    over the reference's cells), not read from the files."""
+    data_dir = Path(data_dir)
     rp = data_dir / f"reference-{model}-{grid}x{grid}.json"
-    if not bp_.exists():
-        return None
-    b = _read(bp_)
     r = _read(rp) if rp.exists() else None
+    header, results = merged_results(model, grid, data_dir)
+    if header is None and r is None:
+        return None
     ref = np.array(r["feasible"], bool) if r else None
-    basins = []
+    basins, not_measured = [], []
     for cfg in CONFIGS:
-        e = b["results"].get(cfg)
-        if e is None:
+        if cfg not in results:
+            not_measured.append(cfg)
             continue
+        e, fname = results[cfg]
         name, tau = cfg.split(":")
         feas = np.array(e["feasible"], bool)
         cells = e.get("cells", [])
@@ -193,37 +257,77 @@ def load_body(model, grid=GRID, data_dir=DATA_DIR):
             soft_runs=int(e.get("runs_with_soft_fallback", 0)),
             feasible_soft_runs=int(e.get("feasible_runs_with_soft_fallback", 0)),
             disagreements=int(e.get("screen_disagreements", 0)), wall_time_s=float(e["wall_time_s"]),
-            runs=int(e.get("runs", len(cells)))))
+            runs=int(e.get("runs", len(cells))), file=fname, command=e.get("command")))
+    src = header if header is not None else r
+    sources = tuple((f.name, _read(f).get("command"), _read(f).get("created_utc"))
+                    for f in basin_files(model, grid, data_dir))
     return BodyFeasible(
-        model=model, grid=int(b["grid"]), range=float(b["range"]), theta=tuple(b["theta"]),
-        torque_limit=tuple(b["torque_limit"]), t_final=float(b["t_final"]),
+        model=model, grid=int(src["grid"]), range=float(src["range"]),
+        theta=tuple(src["theta"]) if "theta" in src else tuple(np.linspace(-src["range"], src["range"], src["grid"])),
+        torque_limit=tuple(src["torque_limit"]), t_final=float(src["t_final"]),
         reference=None if ref is None else _grid(ref), reference_cells=None if ref is None else int(ref.sum()),
         reference_wall_s=None if r is None else float(r["wall_time_s"]),
         reference_solves=None if r is None else r.get("solves"),
         reference_command=None if r is None else r.get("command"),
         reference_created=None if r is None else r.get("created_utc"),
-        basins=tuple(basins), command=b.get("command"), created=b.get("created_utc"),
-        files=tuple(p.name for p in (bp_, rp) if p.exists()))
+        basins=tuple(basins), command=None if header is None else header.get("command"),
+        created=None if header is None else header.get("created_utc"),
+        files=tuple(s[0] for s in sources) + ((rp.name,) if r else ()), not_measured=tuple(not_measured),
+        sources=sources)
+
+
+def push_files(model, data_dir=DATA_DIR):
+    """``push-<model>.json`` first, then every ``push-<model>-<part>.json`` by name (e.g.
+    ``-delay``, ``-legs-contact-mpc``: the wider bracket at mid-legs)."""
+    data_dir = Path(data_dir)
+    main = data_dir / f"push-{model}.json"
+    return [f for f in [main] + sorted(data_dir.glob(f"push-{model}-*.json")) if f.exists()]
+
+
+def _better(a, b):
+    """The more informative of two bisections of the same push: one that found the
+    edge (not at its bracket's top) over one that did not; among those that found it, the
+    finer bracket; among two at the top, the larger lower bound."""
+    if a is None:
+        return b
+    if a.at_top != b.at_top:
+        return b if a.at_top else a
+    if a.at_top:
+        return b if b.value > a.value else a
+    return b if b.resolution < a.resolution else a
 
 
 def load_push(model, data_dir=DATA_DIR):
-    p = Path(data_dir) / f"push-{model}.json"
-    if not p.exists():
+    """:class:`PushCurve` of ``model`` from every push file (:func:`push_files`), merged
+    per configuration and height (:func:`_better`); None if there is none."""
+    files = push_files(model, data_dir)
+    if not files:
         return None
-    d = _read(p)
-    return PushCurve(model=model, heights_m=tuple(d["heights_m"]),
-                     curves={k: tuple(v) for k, v in d["largest_push_Ns"].items()},
-                     command=d.get("command"), created=d.get("created_utc"),
-                     identity_error=d.get("impulse_energy_identity_max_rel_error"),
-                     j_max=float(d.get("bisection", {}).get("j_max_Ns", 200.0)),
-                     steps=int(d.get("bisection", {}).get("steps", 7)))
+    data = [(f.name, _read(f)) for f in files]
+    heights = sorted({round(float(z), 6) for _, d in data for z in d["heights_m"]})
+    points, sources, errs = {}, [], []
+    for fname, d in data:
+        bis = d.get("bisection", {})
+        jm, st = float(bis.get("j_max_Ns", 200.0)), int(bis.get("steps", 7))
+        sources.append((fname, d.get("command"), d.get("created_utc"), jm, st))
+        if d.get("impulse_energy_identity_max_rel_error") is not None:
+            errs.append(float(d["impulse_energy_identity_max_rel_error"]))
+        for cfg, curve in d["largest_push_Ns"].items():
+            row = points.setdefault(cfg, [None] * len(heights))
+            for z, v in zip(d["heights_m"], curve):
+                k = heights.index(round(float(z), 6))
+                row[k] = _better(row[k], PushPoint(float(v), jm, st, fname))
+    order = [c for c in CONFIGS if c in points] + sorted(c for c in points if c not in CONFIGS)
+    return PushCurve(model=model, heights_m=tuple(heights), points={c: tuple(points[c]) for c in order},
+                     sources=tuple(sources), identity_error=max(errs) if errs else None,
+                     not_measured=tuple(c for c in CONFIGS if c not in points))
 
 
 def recorded_cells(data_dir, model, config, grid=GRID):
     """[(θ1, θ2, stored feasible?, record)] of every cell of ``config`` in the stored map."""
-    b = _read(Path(data_dir) / f"basins-{model}-{grid}x{grid}.json")
-    th, g = b["theta"], int(b["grid"])
-    cells = b["results"][config]["cells"]
+    header, results = merged_results(model, grid, data_dir)
+    th, g = header["theta"], int(header["grid"])
+    cells = results[config][0]["cells"]
     return [(th[k // g], th[k % g], bool(c["feasible"]), c) for k, c in enumerate(cells)]
 
 
@@ -270,8 +374,10 @@ def feasible_findings(data_dir=DATA_DIR, recheck="default", grid=None):
             pushes.append(push)
         body = load_body(m, grid, data_dir)
         if body is None:
-            missing.append(f"basins-{m}-{grid}x{grid}.json")
+            missing += [f"basins-{m}-{grid}x{grid}.json", f"reference-{m}-{grid}x{grid}.json"]
             continue
+        if not body.sources:
+            missing.append(f"basins-{m}-{grid}x{grid}.json")
         if body.reference is None:
             missing.append(f"reference-{m}-{grid}x{grid}.json")
         bodies.append(body)
@@ -333,13 +439,17 @@ def draw_feasible_figures(ff, fig_dir):
     if ff.pushes:
         fig, axes = plt.subplots(1, len(ff.pushes), figsize=(4.6 * len(ff.pushes), 3.4), squeeze=False)
         for ax, pc in zip(axes.flat, ff.pushes):
-            for cfg, curve in pc.curves.items():
+            for cfg, pts in pc.points.items():
                 name, tau = cfg.split(":")
-                ax.plot(pc.heights_m, curve, "o-" if float(tau) == 0 else "s--",
-                        label=f"{name}, τ = {1000 * float(tau):.0f} ms")
+                zs = [z for z, p in zip(pc.heights_m, pts) if p is not None]
+                js = [p.value for p in pts if p is not None]
+                ax.plot(zs, js, "o-" if float(tau) == 0 else "s--", label=f"{name}, τ = {1000 * float(tau):.0f} ms")
+                top = [(z, p.value) for z, p in zip(pc.heights_m, pts) if p is not None and p.at_top]
+                if top:  # only a lower bound: the bracket's top
+                    ax.plot(*zip(*top), "^", color="k", ms=7, mfc="none")
             ax.set_xlabel("push height above the ankle (m)")
             ax.set_ylabel("largest feasible impulse (N·s)")
-            ax.set_title(pc.model, fontsize=9)
+            ax.set_title(pc.model + " (open triangle: top of the bracket, a lower bound)", fontsize=8)
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7)
         fig.tight_layout()
