@@ -443,7 +443,9 @@ def draw_feasible_figures(ff, fig_dir):
                 name, tau = cfg.split(":")
                 zs = [z for z, p in zip(pc.heights_m, pts) if p is not None]
                 js = [p.value for p in pts if p is not None]
-                ax.plot(zs, js, "o-" if float(tau) == 0 else "s--", label=f"{name}, τ = {1000 * float(tau):.0f} ms")
+                color = f"C{CONFIGS.index(cfg) if cfg in CONFIGS else len(CONFIGS)}"  # one colour per config
+                ax.plot(zs, js, "o-" if float(tau) == 0 else "s--", color=color,
+                        label=f"{name}, τ = {1000 * float(tau):.0f} ms")
                 top = [(z, p.value) for z, p in zip(pc.heights_m, pts) if p is not None and p.at_top]
                 if top:  # only a lower bound: the bracket's top
                     ax.plot(*zip(*top), "^", color="k", ms=7, mfc="none")
