@@ -127,7 +127,8 @@ def feasible_control_section(doc, ff):
           + (f" (the impulse–energy identity ½ J v_p = ½ Δvᵀ M Δv holds to {max(ident):.0e})" if ident else "")
           + "; the largest J from which the run is a feasible recovery is found by bisection on [0, J_max] "
           "(each value is the lower end of a J_max / 2^halvings bracket, assuming the verdict is monotone in "
-          "J; "< 1" where even the smallest impulse tried failed). Where one push was bisected on two brackets the table shows the one that found the edge (a "
+          "J; \"< 1\" where even the smallest impulse tried failed). Where one push was bisected on two "
+          "brackets the table shows the one that found the edge (a "
           "value at the top of its bracket is only a lower bound, written ≥). 1.43 m is shoulder height.")
     for model in ff.models:
         pc = pushes.get(model)
