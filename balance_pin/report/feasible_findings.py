@@ -428,9 +428,13 @@ def draw_feasible_figures(ff, fig_dir):
             ax.tick_params(labelsize=7)
         for ax in list(axes.flat)[n:]:
             ax.axis("off")
+        if body.not_measured:  # named in the figure, not silently left out
+            fig.text(0.5, 0.005, "not measured: " + ", ".join(
+                f"{c.split(':')[0]} τ = {1000 * float(c.split(':')[1]):.0f} ms" for c in body.not_measured),
+                ha="center", va="bottom", fontsize=8)
         fig.suptitle(f"{body.model}: feasible recoveries (green) on {body.grid}×{body.grid}\n"
                      "dashed: the trajectory-optimization reference set", fontsize=9)
-        fig.tight_layout()
+        fig.tight_layout(rect=(0, 0.03 if body.not_measured else 0, 1, 1))
         name = figure_name(body.model)
         atomic_write(fig_dir / name, lambda fh, fig=fig: fig.savefig(fh, format="png", dpi=110), force=True,
                      binary=True)
