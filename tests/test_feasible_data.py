@@ -204,16 +204,43 @@ def test_stored_maps_consistent_with_their_cells_and_the_reference(model):
             assert b.fraction_of_reference == pytest.approx(inside / ref.sum(), abs=1e-15)
 
 
-def test_mpc_maps_are_in_their_own_file_on_the_same_grid():
-    """thesis-case2's box-FDDP maps (mpc, with and without delay) are stored apart, on the
-    same grid and limits as the main file, and the findings read them (merged)."""
-    files = [f.name for f in basin_files(BODY)]
-    assert f"basins-{BODY}-{GRID}x{GRID}-mpc.json" in files
-    d = json.load(open(DATA_DIR / f"basins-{BODY}-{GRID}x{GRID}-mpc.json"))
-    assert {"mpc:0", "mpc:0.15"} <= set(d["results"])
+def test_mpc_maps_read_on_the_same_grid():
+    """thesis-case2's box-FDDP maps (mpc, with and without delay) are read by the findings
+    (from ``basins-thesis-case2-21x21-mpc.json``, or from the main file once the lead has
+    merged the two ``results``), on the same grid and limits (merged_results refuses a file
+    on another grid); where both files hold a configuration, the two entries are the same
+    verdicts."""
+    header, results = merged_results(BODY)
+    assert {"mpc:0", "mpc:0.15"} <= set(results)
     b = load_body(BODY)
     assert {"mpc:0", "mpc:0.15"} <= {x.config for x in b.basins}
     assert [x.config for x in b.basins] == [c for c in STUDY_CONFIGS if c in {x.config for x in b.basins}]
+    files = basin_files(BODY)
+    assert files[0].name == BASINS.name
+    docs = [json.load(open(f))["results"] for f in files]
+    for cfg in results:
+        grids = [np.array(d[cfg]["feasible"], bool) for d in docs if cfg in d]
+        for g in grids[1:]:
+            np.testing.assert_array_equal(g, grids[0], err_msg=cfg)
+
+
+def test_merge_refuses_a_map_on_other_limits(tmp_path):
+    """A second basin file of the body with another torque limit is not merged: ValueError
+    naming both files and the differing key; the same file on the same grid merges, the
+    main file's entry read first."""
+    import shutil
+    main = tmp_path / BASINS.name
+    shutil.copy(BASINS, main)
+    other = json.load(open(BASINS))
+    other["results"] = {"lqr:0": dict(other["results"]["lqr:0"], n_feasible=-1)}
+    (tmp_path / f"basins-{BODY}-{GRID}x{GRID}-x.json").write_text(json.dumps(other))
+    _, res = merged_results(BODY, GRID, tmp_path)
+    assert res["lqr:0"][1] == BASINS.name
+    assert res["lqr:0"][0]["n_feasible"] == json.load(open(BASINS))["results"]["lqr:0"]["n_feasible"] >= 0
+    other["torque_limit"] = [100.0, 100.0]
+    (tmp_path / f"basins-{BODY}-{GRID}x{GRID}-x.json").write_text(json.dumps(other))
+    with pytest.raises(ValueError, match=r"basins-thesis-case2-21x21-x\.json.*torque_limit"):
+        merged_results(BODY, GRID, tmp_path)
 
 
 @pytest.mark.parametrize("config", ["lqr:0", "lqr-predictor:0.15"])
