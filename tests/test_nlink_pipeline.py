@@ -203,6 +203,22 @@ def test_sagittal_3link_basin_over_theta1_theta3_matches_simulate(sag3):
         basin_map(sag3, grid=2, axes=("theta1", "theta3"), x_fixed=[0.0, 0.0])
 
 
+def test_sagittal_3link_passive_basin_runs_on_the_batch_engine_and_matches_simulate(sag3):
+    """controller 'none' on a 3-joint body: its zero gain has shape (nu, 2n) = (3, 6), so the
+    batch engine takes it (it refused a (3, 4) gain before); every cell's label and fall
+    time equal a separate simulate run's (RK4, 1 ms; fall times within 1e-6 s)."""
+    none = make_controller("none", sag3)
+    assert none.linear_feedback().K.shape == (sag3.nu, 6)
+    bmap = basin_map(sag3, "none", grid=2, range_=0.05, t_final=2.0, compare_lqr=False)
+    assert bmap.info["engine"].startswith("batch")
+    for i, a in enumerate(bmap.theta1):
+        for j, b in enumerate(bmap.theta2):
+            res = simulate(sag3, none, x0=(a, b, 0.0, 0.0, 0.0, 0.0), t_final=2.0, integrator="rk4", dt=1e-3)
+            assert bmap.labels[i, j] == classify(res.outcome, res.x[-1])
+            assert bmap.labels[i, j] == "fell"  # a passive body does not recover from 0.05 rad
+            assert abs(bmap.event_time[i, j] - res.event_time) < 1e-6
+
+
 # -- initial-state options -------------------------------------------------------------------
 def state(argv, n):
     args = build_parser(["simulate"]).parse_args(["simulate", "--model", "thesis-case2"] + argv)

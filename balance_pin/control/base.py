@@ -98,17 +98,27 @@ class Controller:
 
 @register("none")
 class ZeroController(Controller):
-    """No control: u = 0."""
+    """No control: u = 0.
+
+    Parameters
+    ----------
+    nu : int
+        Number of inputs (N·m each).
+    n : int
+        Number of joints; the ABSOLUTE state has 2n entries (rad, rad/s). Sizes the
+        zero gain of :meth:`linear_feedback` (shape (nu, 2n)).
+    """
 
     name = "none"
 
-    def __init__(self, nu=1):
+    def __init__(self, nu=1, n=2):
         self.nu = nu
+        self.n = n
         self._u = np.zeros(nu)
 
     @classmethod
     def from_model(cls, model, **options):
-        return cls(model.nu)
+        return cls(model.nu, model.pin_model.nv)
 
     def __call__(self, t, x):
         return self._u
@@ -117,4 +127,4 @@ class ZeroController(Controller):
         if type(self) is not ZeroController:  # subclasses may add state
             return None
         from ..sim.feedback import LinearFeedback  # noqa: PLC0415 - keeps control.base import-light
-        return LinearFeedback(np.zeros((self.nu, 4)), np.zeros(4), np.zeros(self.nu))
+        return LinearFeedback(np.zeros((self.nu, 2 * self.n)), np.zeros(2 * self.n), np.zeros(self.nu))
