@@ -113,7 +113,18 @@ def test_unknown_inertia_case():
 
 def test_stance_width_is_hip_breadth():
     assert Subject(1.80, 70.0).stance_width == pytest.approx(0.191 * 1.80, rel=1e-15)
-    assert np.isfinite(Subject(2.5, 250.0, "prisms").upper_body.inertia_com)
+
+
+
+def test_inertia_scales_as_mass_times_height_squared_at_the_range_ends():
+    """Every length is a fraction of H and every mass a fraction of m, so each segment's
+    inertia about its COM scales as m H²: the 2.5 m, 250 kg subject's is the 1.75 m, 70 kg
+    one's times (250 / 70)(2.5 / 1.75)² (1e-12 relative), for both inertia cases."""
+    factor = (250.0 / 70.0) * (2.5 / 1.75) ** 2
+    for inertia in ("rods", "prisms"):
+        a, b = Subject(1.75, 70.0, inertia), Subject(2.5, 250.0, inertia)
+        for seg in ("legs", "upper_body"):
+            assert getattr(b, seg).inertia_com == pytest.approx(factor * getattr(a, seg).inertia_com, rel=1e-12)
 
 
 # Winter (2009) Table 4.1 as printed (mass fraction, COM / length from the proximal end,
