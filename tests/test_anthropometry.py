@@ -183,6 +183,24 @@ def test_sagittal_parameters_carry_sources():
     assert FOOT["length"].value == 0.152 and FOOT["heel"].source == "assumption"
 
 
+def test_winter_rows_add_up_to_dempsters_leg_and_hat():
+    """One table: foot + shank + thigh of Table 4.1 is Dempster's total leg (0.161), and the
+    HAT (0.678) is head_neck + thorax + abdomen + pelvis + both arms, to 1e-12; the sagittal
+    module reads the same Parameter objects (no second copy)."""
+    from balance_pin.body import anthropometry as A
+    from balance_pin.body import sagittal
+
+    leg = sum(A.WINTER_SEGMENTS[s].mass.value for s in ("foot", "shank", "thigh"))
+    assert leg == pytest.approx(A.DEMPSTER_MASS_FRACTIONS["total_leg"].value, abs=1e-12)
+    d = A.DEMPSTER_MASS_FRACTIONS
+    hat = d["head_neck"].value + d["thorax"].value + d["abdomen"].value + d["pelvis"].value + 2 * d["total_arm"].value
+    assert A.WINTER_SEGMENTS["hat"].mass.value == pytest.approx(hat, abs=1e-12)
+    assert sagittal.WINTER_SEGMENTS is A.WINTER_SEGMENTS and sagittal.FOOT is A.FOOT
+    assert sagittal.SAGITTAL_HEIGHTS is A.JOINT_HEIGHTS
+    assert A.DRILLIS_CONTINI_LENGTH_FRACTIONS["hip_height"].value == HEIGHTS["hip"]
+    assert A.DRILLIS_CONTINI_LENGTH_FRACTIONS["shoulder_height"].value == HEIGHTS["shoulder"]
+
+
 def test_compose_refuses_asymmetric_segments():
     from balance_pin.body.anthropometry import Link, Segment
 

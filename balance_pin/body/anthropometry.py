@@ -24,7 +24,7 @@ Sources
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from ..errors import ParameterError, check_choice, check_range
 
@@ -35,6 +35,10 @@ __all__ = [
     "BREADTH_FRACTIONS",
     "DEMPSTER_MASS_FRACTIONS",
     "DRILLIS_CONTINI_LENGTH_FRACTIONS",
+    "SegmentRow",
+    "WINTER_SEGMENTS",
+    "JOINT_HEIGHTS",
+    "FOOT",
     "HEIGHT_RANGE_M",
     "STRENGTH",
     "PHYSIOLOGICAL_DELAY",
@@ -56,7 +60,8 @@ __all__ = [
 ]
 
 THESIS = "thesis §3.2.1 (value / 70 kg or / 1.75 m)"
-WINTER_T41 = "Dempster via Winter (2009) Table 4.1"
+#: The sources of every Winter (2009) value, frontal and sagittal (one string each).
+WINTER_T41 = "Winter (2009) Table 4.1 (Dempster 1955, 8 male cadavers)"
 WINTER_F41 = "Drillis & Contini (1966) via Winter (2009) Fig. 4.1"
 
 
@@ -116,10 +121,71 @@ DEMPSTER_MASS_FRACTIONS = _table(
     Parameter("total_leg", 0.161, "-", WINTER_T41, "one leg"),
 )
 
-#: Drillis & Contini segment lengths / heights (fractions of H) used for checks.
+@dataclass(frozen=True)
+class SegmentRow:
+    """One row of Winter's Table 4.1 (fractions, dimensionless).
+
+    Attributes
+    ----------
+    mass : Parameter
+        Segment mass / body mass, one segment (one side for limbs).
+    com_proximal : Parameter
+        Centre of mass / segment length, measured from the proximal end.
+    gyration_com : Parameter
+        Radius of gyration about the centre of mass / segment length.
+    proximal, distal : str
+        The landmarks that define the segment length.
+    """
+
+    mass: Parameter
+    com_proximal: Parameter
+    gyration_com: Parameter
+    proximal: str
+    distal: str
+
+
+def _row(name, mass, com, gyr, proximal, distal, note=""):
+    return SegmentRow(Parameter(f"{name}.mass", mass, "-", WINTER_T41, note),
+                      Parameter(f"{name}.com_proximal", com, "-", WINTER_T41),
+                      Parameter(f"{name}.gyration_com", gyr, "-", WINTER_T41),
+                      proximal, distal)
+
+
+#: Winter (2009) Table 4.1 rows with centre of mass and radius of gyration (the sagittal
+#: bodies, :mod:`balance_pin.body.sagittal`). foot + shank + thigh is Dempster's total leg
+#: and the HAT is head_neck + thorax + abdomen + pelvis + both arms (:data:`DEMPSTER_MASS_FRACTIONS`).
+WINTER_SEGMENTS = {
+    "foot": _row("foot", 0.0145, 0.50, 0.475, "lateral malleolus", "head metatarsal II"),
+    "shank": _row("shank", 0.0465, 0.433, 0.302, "femoral condyles", "medial malleolus",
+                  "Winter's 'leg'"),
+    "thigh": _row("thigh", 0.100, 0.433, 0.323, "greater trochanter", "femoral condyles"),
+    "hat": _row("hat", 0.678, 0.626, 0.496, "greater trochanter", "glenohumeral joint",
+                "head, arms and trunk; length greater trochanter to glenohumeral joint"),
+}
+
+#: Joint heights above the floor as fractions of H (Drillis & Contini via Winter Fig. 4.1):
+#: the one table of them (the sagittal joints; the hip and shoulder heights below).
+JOINT_HEIGHTS = _table(
+    Parameter("ankle", 0.039, "-", WINTER_F41, "floor to ankle joint"),
+    Parameter("knee", 0.285, "-", WINTER_F41, "floor to knee joint"),
+    Parameter("hip", 0.530, "-", WINTER_F41, "floor to greater trochanter"),
+    Parameter("shoulder", 0.818, "-", WINTER_F41, "floor to glenohumeral joint"),
+)
+
+#: Foot geometry for the sagittal base of support.
+FOOT = {
+    "length": Parameter("foot_length", 0.152, "-", WINTER_F41, "heel to toe tip, fraction of H"),
+    "heel": Parameter("heel_to_ankle", 0.25, "-", "assumption",
+                      "horizontal heel-to-ankle distance as a fraction of foot length; not "
+                      "tabulated by Winter: the ankle is taken a quarter of the foot length "
+                      "in front of the heel"),
+}
+
+#: Drillis & Contini segment lengths / heights (fractions of H) used for checks; the
+#: heights are :data:`JOINT_HEIGHTS`'s.
 DRILLIS_CONTINI_LENGTH_FRACTIONS = _table(
-    Parameter("hip_height", 0.530, "-", WINTER_F41),
-    Parameter("shoulder_height", 0.818, "-", WINTER_F41),
+    replace(JOINT_HEIGHTS["hip"], name="hip_height"),
+    replace(JOINT_HEIGHTS["shoulder"], name="shoulder_height"),
     Parameter("head_chin_to_vertex", 0.130, "-", WINTER_F41),
     Parameter("upper_arm", 0.186, "-", WINTER_F41),
     Parameter("forearm", 0.146, "-", WINTER_F41),

@@ -1,4 +1,4 @@
-"""Sagittal-plane segment tables (Winter 2009) and the N-link sagittal bodies built from them.
+"""The N-link sagittal bodies, built from the Winter (2009) tables of :mod:`~balance_pin.body.anthropometry`.
 
 Frame and conventions
 ---------------------
@@ -23,72 +23,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .anthropometry import HEIGHT_RANGE_M, MASS_RANGE_KG, Parameter
+from .anthropometry import FOOT, HEIGHT_RANGE_M, JOINT_HEIGHTS, MASS_RANGE_KG, WINTER_SEGMENTS, SegmentRow
 from ..errors import check_choice, check_range
 
 __all__ = ["WINTER_SEGMENTS", "SAGITTAL_HEIGHTS", "FOOT", "SegmentRow", "SagittalSubject",
            "SAGITTAL_LINKS"]
 
-WINTER_T41 = "Winter (2009) Table 4.1 (Dempster 1955, 8 male cadavers)"
-WINTER_F41 = "Drillis & Contini (1966) via Winter (2009) Fig. 4.1"
-
-
-@dataclass(frozen=True)
-class SegmentRow:
-    """One row of Winter's Table 4.1 (fractions, dimensionless).
-
-    Attributes
-    ----------
-    mass : Parameter
-        Segment mass / body mass, one segment (one side for limbs).
-    com_proximal : Parameter
-        Centre of mass / segment length, measured from the proximal end.
-    gyration_com : Parameter
-        Radius of gyration about the centre of mass / segment length.
-    proximal, distal : str
-        The landmarks that define the segment length.
-    """
-
-    mass: Parameter
-    com_proximal: Parameter
-    gyration_com: Parameter
-    proximal: str
-    distal: str
-
-
-def _row(name, mass, com, gyr, proximal, distal, note=""):
-    return SegmentRow(Parameter(f"{name}.mass", mass, "-", WINTER_T41, note),
-                      Parameter(f"{name}.com_proximal", com, "-", WINTER_T41),
-                      Parameter(f"{name}.gyration_com", gyr, "-", WINTER_T41),
-                      proximal, distal)
-
-
-#: Winter (2009) Table 4.1 rows used by the sagittal bodies.
-WINTER_SEGMENTS = {
-    "foot": _row("foot", 0.0145, 0.50, 0.475, "lateral malleolus", "head metatarsal II"),
-    "shank": _row("shank", 0.0465, 0.433, 0.302, "femoral condyles", "medial malleolus",
-                  "Winter's 'leg'"),
-    "thigh": _row("thigh", 0.100, 0.433, 0.323, "greater trochanter", "femoral condyles"),
-    "hat": _row("hat", 0.678, 0.626, 0.496, "greater trochanter", "glenohumeral joint",
-                "head, arms and trunk; length greater trochanter to glenohumeral joint"),
-}
-
-#: Heights above the floor as fractions of H (Drillis & Contini via Winter Fig. 4.1).
-SAGITTAL_HEIGHTS = {
-    "ankle": Parameter("ankle", 0.039, "-", WINTER_F41, "floor to ankle joint"),
-    "knee": Parameter("knee", 0.285, "-", WINTER_F41, "floor to knee joint"),
-    "hip": Parameter("hip", 0.530, "-", WINTER_F41, "floor to greater trochanter"),
-    "shoulder": Parameter("shoulder", 0.818, "-", WINTER_F41, "floor to glenohumeral joint"),
-}
-
-#: Foot geometry for the sagittal base of support.
-FOOT = {
-    "length": Parameter("foot_length", 0.152, "-", WINTER_F41, "heel to toe tip, fraction of H"),
-    "heel": Parameter("heel_to_ankle", 0.25, "-", "assumption",
-                      "horizontal heel-to-ankle distance as a fraction of foot length; not "
-                      "tabulated by Winter: the ankle is taken a quarter of the foot length "
-                      "in front of the heel"),
-}
+#: The tables live in :mod:`balance_pin.body.anthropometry` (one copy): Winter's Table 4.1
+#: rows (:data:`WINTER_SEGMENTS`), the Fig. 4.1 joint heights and the foot.
+SAGITTAL_HEIGHTS = JOINT_HEIGHTS
 
 #: Chains of the registered sagittal bodies: link name → (joint name, Winter rows composed,
 #: proximal/distal heights). Limbs count twice (both legs move together).
