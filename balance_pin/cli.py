@@ -15,6 +15,7 @@ import argparse
 import importlib
 import sys
 
+from . import __version__
 from .errors import BalancePinError
 
 #: Subcommand → one-line summary, in help order (each module's ``add_parser`` uses the same line).
@@ -45,8 +46,6 @@ def build_parser(commands=None):
     Subcommands not in ``commands`` are listed with their one-line summary only, so
     their modules (and the libraries they import) are not loaded.
     """
-    from . import __version__
-
     parser = _Parser(prog="balance-pin", description=_DESCRIPTION)
     parser.add_argument("--version", action="version", version=f"balance-pin {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)

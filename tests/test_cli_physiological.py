@@ -9,21 +9,13 @@ import pytest
 
 import balance_pin as bp
 from balance_pin.body.anthropometry import PHYSIOLOGICAL_DELAY, SAGITTAL_STRENGTH, STRENGTH, passive_moment
-from balance_pin.cli import build_parser, main
+from balance_pin.cli import build_parser
 from balance_pin.commands.common import sim_options_from_args
 from balance_pin.control import make_controller
 from balance_pin.dynamics.linearize import linearize
 from balance_pin.sim.options import SimOptions, body_options
 from balance_pin.sim.simulate import simulate
-
-
-def run(argv, capsys):
-    try:
-        code = main(argv)
-    except SystemExit as exc:  # argparse's own errors exit from parse_args
-        code = exc.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
+from cli_run import run
 
 
 def _help(command, capsys):

@@ -7,18 +7,9 @@ import numpy as np
 import pytest
 
 import balance_pin as bp
-from balance_pin.cli import main
 from balance_pin.control import make_controller
 from balance_pin.sim.simulate import simulate
-
-
-def run(argv, capsys):
-    try:
-        code = main(argv)
-    except SystemExit as exc:  # argparse's own errors exit from parse_args
-        code = exc.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
+from cli_run import run
 
 
 BASE = ["simulate", "--model", "thesis-case2", "--t-final", "5"]

@@ -12,7 +12,7 @@ import pytest
 import balance_pin as bp
 from balance_pin.control import LQRController, make_controller
 from balance_pin.control.mpc import BalanceDynamics, MPCController, _costs
-from balance_pin.errors import ParameterError, UnknownNameError
+from balance_pin.errors import ParameterError, ShapeError, UnknownNameError
 from balance_pin.sim.simulate import simulate
 
 ZOH = dict(integrator="rk4", control_mode="zoh", control_rate=50.0)
@@ -124,8 +124,12 @@ def test_mpc_input_errors(case2):
         MPCController.from_model(case2, integrator="midpoint")
     with pytest.raises(ParameterError, match="horizon"):
         MPCController.from_model(case2, horizon=-1.0)
-    with pytest.raises(ParameterError, match="torque_limit"):
+    with pytest.raises(ParameterError, match=r"torque_limit must be in \[1e-09, 1000000.0\] N·m, got 0"):
         MPCController.from_model(case2, torque_limit=0.0)
+    # the simulator's rule (sim.options.check_torque_limit): one number or one per input
+    with pytest.raises(ShapeError, match=r"torque_limit: expected a number or shape \(1,\) \(one per input\), "
+                                         r"found \(2,\)"):
+        MPCController.from_model(case2, torque_limit=(100.0, 200.0))
 
 
 def test_mpc_records_convergence_and_falls_back_to_the_lqr_on_an_unusable_plan(case2):

@@ -14,7 +14,7 @@ import pytest
 
 import balance_pin as bp
 from balance_pin.body.registry import example_robot_data_path
-from balance_pin.cli import build_parser, main
+from balance_pin.cli import build_parser
 from balance_pin.commands.common import initial_state_from_args
 from balance_pin.control import make_controller
 from balance_pin.control.design import default_Q
@@ -24,6 +24,7 @@ from balance_pin.sim.perturbations import Disturbances, Push, link_lengths, link
 from balance_pin.sim.simulate import simulate
 from balance_pin.studies.basin import basin_map, classify
 from balance_pin.studies.sweep import run_scenario
+from cli_run import run
 
 #: Three links (length m, mass kg) of a chain written by hand, boxes 0.1 m wide and deep.
 CHAIN = ((0.45, 8.0), (0.45, 15.0), (0.7, 40.0))
@@ -58,15 +59,6 @@ def chain_path(tmp_path_factory):
     path = tmp_path_factory.mktemp("urdf") / "chain3.urdf"
     path.write_text(chain_urdf())
     return path
-
-
-def run(argv, capsys):
-    try:
-        code = main(argv)
-    except SystemExit as exc:  # argparse's own errors exit from parse_args
-        code = exc.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def finite_difference_A(model, h=1e-6):

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import shlex
 
+from ..errors import ParameterError
+
 
 def add_parser(sub):
     p = sub.add_parser(
@@ -37,8 +39,7 @@ def add_parser(sub):
 
 
 def run(args):
-    from ..errors import ParameterError
-    from ..report.reproduce import reproduce
+    from ..report.reproduce import reproduce  # the report's libraries (matplotlib, ...) only when it runs
 
     if args.jobs is not None and not 1 <= args.jobs <= 64:
         raise ParameterError(f"--jobs must be in [1, 64], got {args.jobs}")

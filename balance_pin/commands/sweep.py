@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 import time
@@ -9,7 +10,7 @@ import time
 from ..errors import ParameterError
 from .. import glossary as G
 from ..studies.sweep import DEFAULT_OPTIONS, SCENARIO_KEYS, sweep, sweep_summary
-from ..io import check_output_path
+from ..io import atomic_write, check_output_path
 from .common import add_connect_timeout, add_sim_options, scheduler_client, sim_options_from_args
 
 _TEXT_KEYS = {"model", "urdf", "controller", "actuation", "hip_spring", "ankle_spring", "knee_spring", "preset",
@@ -123,10 +124,6 @@ def run(args):
     summary = sweep_summary(rows, dynamic_only=args.dynamic_only)
     wall = time.perf_counter() - t0
     if out is not None:
-        import csv
-
-        from ..io import atomic_write
-
         cols = list(dict.fromkeys(k for r in rows for k in r))
 
         def write(f):

@@ -7,6 +7,7 @@ import inspect
 import numpy as np
 
 from ..errors import UnknownNameError
+from ..sim.feedback import LinearFeedback
 
 #: name → ``factory(model, **options) -> Controller``
 CONTROLLERS = {}
@@ -126,5 +127,4 @@ class ZeroController(Controller):
     def linear_feedback(self):
         if type(self) is not ZeroController:  # subclasses may add state
             return None
-        from ..sim.feedback import LinearFeedback  # noqa: PLC0415 - keeps control.base import-light
         return LinearFeedback(np.zeros((self.nu, 2 * self.n)), np.zeros(2 * self.n), np.zeros(self.nu))

@@ -50,6 +50,7 @@ import pinocchio as pin
 
 from ..dynamics import coordinates as coords
 from ..errors import ParameterError, check_choice, check_range
+from ..sim.options import check_torque_limit
 from .design import default_Q
 from .base import Controller, register
 from .lqr import LQRController
@@ -294,11 +295,7 @@ class MPCController(Controller):
                                      f"or ({2 * n}, {2 * n})), got {Q!r}")
         Qd = np.concatenate([q_theta, np.full(n, velocity_weight)])
         Rd = np.ones(nu) if R is None else np.broadcast_to(np.asarray(R, float).reshape(-1), (nu,)).copy()
-        lim = None
-        if torque_limit is not None:
-            lim = np.broadcast_to(np.asarray(torque_limit, float), (nu,)).copy()
-            for i, val in enumerate(lim):
-                check_range(f"torque_limit[{i}]", val, 1e-9, np.inf, unit="N·m")
+        lim = check_torque_limit(torque_limit, nu)  # the simulator's rule: one number or one per input
         lqr = LQRController.from_model(model, Q=np.diag(np.concatenate([q_theta, np.zeros(n)])),
                                        R=np.diag(Rd))
         if region is None:

@@ -31,6 +31,7 @@ from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .. import __version__
 from ..errors import BalancePinError
 from ..io import atomic_write, check_output_dir, staged_dir
 from ..studies.parallel import local_executor, map_tasks
@@ -289,7 +290,6 @@ def _environment(jobs):
         ctrl = control.__version__
     except Exception:  # pragma: no cover
         ctrl = "?"
-    from .. import __version__
 
     return {
         "balance-pin": __version__, "python": platform.python_version(),

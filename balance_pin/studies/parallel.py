@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import os
 
-from ..errors import BalancePinError, ParameterError, check_workers
+from ..errors import BalancePinError, ParameterError, check_range, check_workers
 
 __all__ = ["map_tasks", "local_executor", "connect", "CONNECT_TIMEOUT"]
 
@@ -48,8 +48,6 @@ def connect(address, timeout=CONNECT_TIMEOUT):
     BalancePinError
         The address is malformed or the scheduler does not answer within ``timeout``.
     """
-    from ..errors import check_range
-
     timeout = check_range("connect timeout", timeout, 1e-3, 3600.0, unit="s")
     if not isinstance(address, str) or "://" not in address:
         raise ParameterError(f"scheduler must be an address like 'tcp://HOST:PORT', got {address!r}")
