@@ -146,7 +146,7 @@ def test_feasibility_checks_each_condition():
     s = fe.summary()
     assert s["feasible"] is False and s["first_violation_time"] == pytest.approx(0.2)
     assert s["first_violation"] == ["friction"]
-    assert s["min_vertical_N"] == -5.0 and s["max_abs_cop_m"] == pytest.approx(0.2)
+    assert s["grf_z_min"] == -5.0 and fe.grf_z_min == fe.min_vertical == -5.0 and s["max_abs_cop_m"] == pytest.approx(0.2)
     with pytest.raises(ParameterError, match="mu"):
         feasibility(f, mu=-0.1, stance_width=0.3)
 

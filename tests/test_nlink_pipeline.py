@@ -211,6 +211,28 @@ def test_sagittal_3link_passive_basin_runs_on_the_batch_engine_and_matches_simul
             assert abs(bmap.event_time[i, j] - res.event_time) < 1e-6
 
 
+def test_plot_of_a_3_joint_run_shows_every_angle_and_names_the_pulsed_joint(sag3):
+    """The --plot figure of sagittal-3link: six state lines θ1…θ3, dθ1…dθ3 whose data are
+    result.x's columns exactly (it plotted four, labelled as two joints), the input lines
+    u1…u3, the external torque of the pulse on the knee under the knee's name, and
+    grf_x / grf_z equal to result.grf."""
+    from balance_pin.plotting import result_figure
+
+    r = simulate(sag3, make_controller("lqr", sag3), x0=(0.03, 0.0, -0.02, 0.0, 0.0, 0.0), t_final=0.3,
+                 torque_pulses=[(10.0, 0.1, 0.1, "knee")])
+    ax1, ax2, ax3 = result_figure(r, joint_names=sag3.joint_names).axes
+    assert [ln.get_label() for ln in ax1.lines] == ["θ1 [rad]", "θ2 [rad]", "θ3 [rad]", "dθ1/dt [rad/s]",
+                                                    "dθ2/dt [rad/s]", "dθ3/dt [rad/s]"]
+    for i, ln in enumerate(ax1.lines):
+        np.testing.assert_array_equal(ln.get_ydata(), r.x[:, i])
+    labels = [ln.get_label() for ln in ax2.lines]
+    assert labels == ["u1 [N·m]", "u2 [N·m]", "u3 [N·m]", "external torque on the knee joint [N·m]"]
+    np.testing.assert_array_equal(ax2.lines[3].get_ydata(), r.tau_dist[:, 1])
+    assert r.tau_dist[:, 1].max() > 0 and not r.tau_dist[:, [0, 2]].any()
+    assert [ln.get_label() for ln in ax3.lines[:2]] == ["horizontal grf_x [N]", "vertical grf_z [N] (up)"]
+    np.testing.assert_array_equal(ax3.lines[1].get_ydata(), r.grf[:, 1])
+
+
 # -- initial-state options -------------------------------------------------------------------
 def state(argv, n):
     args = build_parser(["simulate"]).parse_args(["simulate", "--model", "thesis-case2"] + argv)

@@ -258,7 +258,7 @@ def test_summary_figures_do_not_depend_on_sampling(case2, integrator):
     fc, ff = coarse.summary()["feasibility"], fine.summary()["feasibility"]
     assert fc["violation"]["constraint"] == ff["violation"]["constraint"]
     assert fc["violation"]["amount"] == pytest.approx(ff["violation"]["amount"], rel=1e-9)
-    assert fc["min_vertical_N"] == pytest.approx(ff["min_vertical_N"], rel=1e-9)
+    assert fc["grf_z_min"] == pytest.approx(ff["grf_z_min"], rel=1e-9)
     assert coarse.feasibility.summary()["unilateral_ok"] is False
     assert coarse.feasible_recovery is False and fine.outcome == coarse.outcome == "stabilized"
 

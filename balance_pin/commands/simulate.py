@@ -148,7 +148,7 @@ def run(args):
     if args.plot:
         from ..plotting import plot_result
 
-        written.append(str(plot_result(result, args.plot, force=args.force)))
+        written.append(str(plot_result(result, args.plot, force=args.force, joint_names=model.joint_names)))
     if args.html or args.view:
         try:
             from ..viewer import play, to_html

@@ -217,6 +217,13 @@ class Feasibility:
         s, for the summary's first-violation time.
     torque_limit : tuple of float
         N·m per input (inf: none).
+    grf_z_min : float
+        N, the signed minimum of the vertical floor force ``grf_z`` over these instants
+        (negative: the floor would pull); the summary's key ``grf_z_min``, as the peaks'.
+    max_friction_ratio : float
+        Largest abs(grf_x) / grf_z over the instants (inf where grf_z ≤ 0).
+    max_abs_cop : float
+        m, the largest abs(cop) over the instants with contact.
     """
 
     unilateral: np.ndarray
@@ -226,7 +233,7 @@ class Feasibility:
     mu: float
     stance_width: float
     cop_applies: bool
-    min_vertical: float = float("nan")
+    grf_z_min: float = float("nan")
     max_friction_ratio: float = float("nan")
     max_abs_cop: float = float("nan")
     t: np.ndarray = field(default=None, repr=False)
@@ -234,6 +241,11 @@ class Feasibility:
     torque: np.ndarray = field(default=None, repr=False)
     margins: np.ndarray = field(default=None, repr=False)
     torque_limit: tuple = ()
+
+    @property
+    def min_vertical(self):
+        """N, the older name of :attr:`grf_z_min` (read-only; use ``grf_z_min``)."""
+        return self.grf_z_min
 
     @property
     def all_feasible(self):
@@ -282,7 +294,7 @@ class Feasibility:
             "first_violation_time": when,
             "first_violation": names,
             "violation": None if v is None else v.to_dict(),
-            "min_vertical_N": self.min_vertical,
+            G.GRF_Z_MIN: self.grf_z_min,
             "max_friction_ratio": self.max_friction_ratio,
             "max_abs_cop_m": self.max_abs_cop,
             "mu": self.mu,
@@ -443,7 +455,7 @@ def feasibility(floor, mu=DEFAULT_MU, stance_width=None, model=None, t=None, bas
         unilateral=unilateral, friction=friction, cop_inside=cop_inside,
         feasible=np.all(ok, axis=1), mu=mu, stance_width=stance_width,
         cop_applies=has_ankle_torque(model) if model is not None else True,
-        min_vertical=float(fz.min()) if n else float("nan"),
+        grf_z_min=float(fz.min()) if n else float("nan"),
         max_friction_ratio=float(ratio.max()) if n else float("nan"),
         max_abs_cop=float(np.nanmax(np.abs(floor.cop))) if n and np.any(fz > 0) else float("nan"),
         t=None if t is None else np.asarray(t, float), base_of_support=(lo, hi),

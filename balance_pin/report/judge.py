@@ -24,6 +24,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..glossary import GRF_Z_MIN
+
 __all__ = ["Check", "Verdict", "judge_runs", "judge_inertia", "trajectory_difference",
            "SETTLING_TOL_S", "PEAK_TOL_ABS", "PEAK_TOL_REL", "VISIBLE_RAD"]
 
@@ -117,9 +119,9 @@ def _violations(run):
     f = run.feasibility
     names = []
     if not f.get("unilateral_ok", True):
-        names.append(f"floor pulls (min {f.get('min_vertical_N', float('nan')):.0f} N)")
+        names.append(f"floor pulls (min {f.get(GRF_Z_MIN, float('nan')):.0f} N)")
     if not f.get("friction_ok", True):
-        names.append(f"slips (|Fx|/Fz up to {f.get('max_friction_ratio', float('nan')):.2f})")
+        names.append(f"slips (|grf_x|/grf_z up to {f.get('max_friction_ratio', float('nan')):.2f})")
     if not f.get("cop_ok", True):
         names.append(f"CoP outside the feet (|CoP| up to {f.get('max_abs_cop_m', float('nan')):.2f} m "
                      f"> {f.get('stance_width_m', float('nan')) / 2:.3f} m)")
