@@ -25,7 +25,7 @@ from ..dynamics import coordinates as coords
 from ..errors import ParameterError, check_choice, check_range
 from .base import Controller, register
 from .lqr import LQRController
-from .supervisor import LQRRegion, SupervisedController
+from .supervisor import LQRRegion, Supervised, SupervisedController
 
 def _check_two_links(name, model):
     """These laws are derived for the two-link body: refuse any other chain in one line."""
@@ -281,7 +281,7 @@ def _check_conservative(model):
 
 
 @register("energy-lqr")
-class EnergyLQRController(Controller):
+class EnergyLQRController(Supervised, Controller):
     """FLS energy law far from upright, LQR inside an estimate of its region of attraction.
 
     Parameters
@@ -381,16 +381,6 @@ class EnergyLQRController(Controller):
     def _energy(self, t, x):
         xr = coords.absolute_to_relative(np.asarray(x, float))
         return self.law(xr[:2], xr[2:])[0]
-
-    @property
-    def mode(self):
-        """'energy' or 'lqr': the controller in charge after the last update."""
-        return self.supervisor.mode
-
-    @property
-    def switches(self):
-        """Hand-overs since the last reset: list of (t, mode entered)."""
-        return self.supervisor.switches
 
     def reset(self):
         self.min_margin = float("inf")

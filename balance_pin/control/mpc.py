@@ -54,7 +54,7 @@ from ..sim.options import check_torque_limit
 from .design import default_Q
 from .base import Controller, register
 from .lqr import LQRController
-from .supervisor import LQRRegion, SupervisedController, saturate
+from .supervisor import LQRRegion, Supervised, SupervisedController, saturate
 
 __all__ = ["BalanceDynamics", "MPCController", "crocoddyl_multibody_consistent"]
 
@@ -185,7 +185,7 @@ def _costs(n, nu, Q, R, angle_bound, barrier_weight, running):
 
 
 @register("mpc")
-class MPCController(Controller):
+class MPCController(Supervised, Controller):
     """Receding-horizon nonlinear MPC (box-FDDP) with LQR fallback near upright.
 
     Build it with :meth:`from_model`. Called as ``u = mpc(t, x)`` with the
@@ -333,15 +333,6 @@ class MPCController(Controller):
         self.n_solves = 0
         self.iterations = 0
         self.supervisor.reset()
-
-    @property
-    def mode(self):
-        """'mpc' or 'lqr' after the last call."""
-        return self.supervisor.mode
-
-    @property
-    def switches(self):
-        return self.supervisor.switches
 
     # -- the optimal control problem -------------------------------------------------------
     def solve(self, x, warm=None):

@@ -25,7 +25,7 @@ from ..sim.batch_adapter import run_batch
 from ..sim.options import SimOptions
 from .base import Controller
 
-__all__ = ["LQRRegion", "SupervisedController", "saturate"]
+__all__ = ["LQRRegion", "SupervisedController", "Supervised", "saturate"]
 
 
 def saturate(u, torque_limit):
@@ -127,6 +127,21 @@ class LQRRegion:
         c = float(min(c_fall, first.min()))
         return cls(S=S, x_eq=x_eq, c=c, c_fall=c_fall, n_samples=int(x0.shape[0]),
                    torque_limit=torque_limit)
+
+
+class Supervised:
+    """Mixin of the controllers that hand over to the LQR through a
+    :class:`SupervisedController` held as ``self.supervisor``: its mode and switches."""
+
+    @property
+    def mode(self):
+        """The law in charge after the last update: the supervised law's name or 'lqr'."""
+        return self.supervisor.mode
+
+    @property
+    def switches(self):
+        """Hand-overs since the last reset: list of (t in s, mode entered)."""
+        return self.supervisor.switches
 
 
 class SupervisedController(Controller):
