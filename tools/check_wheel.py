@@ -6,8 +6,10 @@ What it does, in a temporary directory outside the repository (``--work`` to kee
    in a separate build venv), so a file the sdist forgets makes the wheel fail;
 2. checks the sdist carries what the suite and the docs need (``urdf/*.urdf``,
    ``docs/data/*.json``, ``tests/``, ``examples/``, ``tools/``, the errata as a file) and
-   the wheel every module of ``balance_pin/`` that git tracks and ``report/errata.md`` as a
-   regular file (the repository's is a symlink to ``docs/errata.md``);
+   the wheel every module of ``balance_pin/`` that git tracks, ``report/errata.md`` as a
+   regular file (the repository's is a symlink to ``docs/errata.md``) and every
+   ``docs/data/*.json`` as ``report/data/*.json`` (the measured feasible-balance data the
+   report reads; a symlink to ``docs/data`` in the checkout), byte for byte;
 3. creates a fresh venv (``python -m venv``, no access to the checkout or to another venv),
    installs the wheel with its dependencies from the package index, and from a directory
    outside the tree runs:
@@ -24,6 +26,9 @@ What it does, in a temporary directory outside the repository (``--work`` to kee
      'stabilized', settling time 3.02 s (README, to 0.01 s);
    - a bad value exits 2 with one line on stderr and no traceback;
    - the errata ship: ``balance_pin/report/errata.md`` equals ``docs/errata.md``;
+   - the installed report finds the data: ``feasible_findings(recheck=None)`` in the venv
+     reads the same bodies and pushes, and misses the same files, as in the checkout
+     (this interpreter with the checkout on ``PYTHONPATH``);
    - with ``--basin``: ``balance-pin basin`` on a 5 x 5 grid (compiles the numba kernel in
      the venv: minutes on a loaded machine).
 
@@ -37,6 +42,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -111,6 +117,11 @@ def check_archives(check, sdist, wheel):
         errata = zf.read("balance_pin/report/errata.md") if "balance_pin/report/errata.md" in names else b""
         check("wheel errata equals docs/errata.md", errata == (ROOT / "docs" / "errata.md").read_bytes(),
               f"{len(errata)} bytes")
+        data = git_files("docs/data/*.json")
+        differ = [f for f in data if f"balance_pin/report/data/{Path(f).name}" not in names
+                  or zf.read(f"balance_pin/report/data/{Path(f).name}") != (ROOT / f).read_bytes()]
+        check("wheel carries docs/data/*.json as balance_pin/report/data", bool(data) and not differ,
+              f"{len(data) - len(differ)}/{len(data)}" + (f", missing or different {differ}" if differ else ""))
         strays = sorted({n.split("/")[0] for n in names} - {"balance_pin"} - {n.split("/")[0] for n in names
                                                                             if n.endswith(".dist-info/")
                                                                             or ".dist-info/" in n})
@@ -162,6 +173,14 @@ def check_install(check, work, python, wheel, basin, find_links):
     errata = run([py, "-c", "import balance_pin.report.document as d; print(d._ERRATA_SOURCE)"]).stdout.strip()
     check("installed errata equal docs/errata.md",
           Path(errata).read_bytes() == (ROOT / "docs" / "errata.md").read_bytes(), errata)
+    snippet = ("import json; from balance_pin.report.feasible_findings import feasible_findings; "
+               "f = feasible_findings(recheck=None); print(json.dumps({'dir': f.data_dir, 'missing': list(f.missing), "
+               "'bodies': [b.model for b in f.bodies], 'pushes': len(f.pushes)}))")
+    ff = json.loads(run([py, "-c", snippet]).stdout)
+    here = json.loads(sh([sys.executable, "-c", snippet], cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)}).stdout)
+    same = {k: ff[k] for k in ("missing", "bodies", "pushes")} == {k: here[k] for k in ("missing", "bodies", "pushes")}
+    check("installed report reads the shipped feasible-balance data (as the checkout does)",
+          ff["dir"].startswith(str(venv)) and same and bool(ff["bodies"]), f"venv {ff}; checkout {here}")
     if basin:
         r = run([cli, "basin", "--model", "thesis-case2", "--controller", "lqr", "--grid", "5", "--range", "0.3",
                  "--t-final", "2", "--torque-limit", "300", "--out", run_dir / "maps", "--json"], check=False,
