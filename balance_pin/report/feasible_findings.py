@@ -25,9 +25,9 @@ from .. import glossary as G
 __all__ = ["DATA_DIR", "BODIES", "GRID", "TORQUE_LIMIT", "CONFIGS", "feasible_run", "make_feasible_controller",
            "FeasibleFindings", "feasible_findings", "recheck_cells", "draw_feasible_figures", "load_body"]
 
-#: docs/data of the checkout, else the copy an installed package ships (report/data, a symlink to it here).
+#: docs/data of the checkout (an installed package without the repository has no data).
 DATA_DIR = Path(__file__).resolve().parents[2] / "docs" / "data"
-DATA_DIR = DATA_DIR if DATA_DIR.is_dir() else Path(__file__).with_name("data")
+DATA_DIR = DATA_DIR if DATA_DIR.is_dir() else Path(__file__).with_name("data")  # else the wheel's copy (report/data)
 #: Bodies of the study (actuation 'ankle+hip').
 BODIES = ("thesis-case2", "subject-prisms")
 #: The issue's grid: GRID × GRID starts over ±RANGE rad, zero velocity, T_FINAL s.
