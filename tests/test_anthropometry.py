@@ -113,7 +113,18 @@ def test_unknown_inertia_case():
 
 def test_stance_width_is_hip_breadth():
     assert Subject(1.80, 70.0).stance_width == pytest.approx(0.191 * 1.80, rel=1e-15)
-    assert np.isfinite(Subject(2.5, 250.0, "prisms").upper_body.inertia_com)
+
+
+
+def test_inertia_scales_as_mass_times_height_squared_at_the_range_ends():
+    """Every length is a fraction of H and every mass a fraction of m, so each segment's
+    inertia about its COM scales as m H²: the 2.5 m, 250 kg subject's is the 1.75 m, 70 kg
+    one's times (250 / 70)(2.5 / 1.75)² (1e-12 relative), for both inertia cases."""
+    factor = (250.0 / 70.0) * (2.5 / 1.75) ** 2
+    for inertia in ("rods", "prisms"):
+        a, b = Subject(1.75, 70.0, inertia), Subject(2.5, 250.0, inertia)
+        for seg in ("legs", "upper_body"):
+            assert getattr(b, seg).inertia_com == pytest.approx(factor * getattr(a, seg).inertia_com, rel=1e-12)
 
 
 # Winter (2009) Table 4.1 as printed (mass fraction, COM / length from the proximal end,
@@ -170,6 +181,24 @@ def test_sagittal_parameters_carry_sources():
             assert p.unit == "-" and "Winter (2009) Table 4.1" in p.source and "Dempster" in p.source
     assert all("Fig. 4.1" in p.source for p in SAGITTAL_HEIGHTS.values())
     assert FOOT["length"].value == 0.152 and FOOT["heel"].source == "assumption"
+
+
+def test_winter_rows_add_up_to_dempsters_leg_and_hat():
+    """One table: foot + shank + thigh of Table 4.1 is Dempster's total leg (0.161), and the
+    HAT (0.678) is head_neck + thorax + abdomen + pelvis + both arms, to 1e-12; the sagittal
+    module reads the same Parameter objects (no second copy)."""
+    from balance_pin.body import anthropometry as A
+    from balance_pin.body import sagittal
+
+    leg = sum(A.WINTER_SEGMENTS[s].mass.value for s in ("foot", "shank", "thigh"))
+    assert leg == pytest.approx(A.DEMPSTER_MASS_FRACTIONS["total_leg"].value, abs=1e-12)
+    d = A.DEMPSTER_MASS_FRACTIONS
+    hat = d["head_neck"].value + d["thorax"].value + d["abdomen"].value + d["pelvis"].value + 2 * d["total_arm"].value
+    assert A.WINTER_SEGMENTS["hat"].mass.value == pytest.approx(hat, abs=1e-12)
+    assert sagittal.WINTER_SEGMENTS is A.WINTER_SEGMENTS and sagittal.FOOT is A.FOOT
+    assert sagittal.SAGITTAL_HEIGHTS is A.JOINT_HEIGHTS
+    assert A.DRILLIS_CONTINI_LENGTH_FRACTIONS["hip_height"].value == HEIGHTS["hip"]
+    assert A.DRILLIS_CONTINI_LENGTH_FRACTIONS["shoulder_height"].value == HEIGHTS["shoulder"]
 
 
 def test_compose_refuses_asymmetric_segments():

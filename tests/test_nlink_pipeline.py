@@ -14,7 +14,7 @@ import pytest
 
 import balance_pin as bp
 from balance_pin.body.registry import example_robot_data_path
-from balance_pin.cli import build_parser, main
+from balance_pin.cli import build_parser
 from balance_pin.commands.common import initial_state_from_args
 from balance_pin.control import make_controller
 from balance_pin.control.design import default_Q
@@ -24,6 +24,7 @@ from balance_pin.sim.perturbations import Disturbances, Push, link_lengths, link
 from balance_pin.sim.simulate import simulate
 from balance_pin.studies.basin import basin_map, classify
 from balance_pin.studies.sweep import run_scenario
+from cli_run import run
 
 #: Three links (length m, mass kg) of a chain written by hand, boxes 0.1 m wide and deep.
 CHAIN = ((0.45, 8.0), (0.45, 15.0), (0.7, 40.0))
@@ -58,15 +59,6 @@ def chain_path(tmp_path_factory):
     path = tmp_path_factory.mktemp("urdf") / "chain3.urdf"
     path.write_text(chain_urdf())
     return path
-
-
-def run(argv, capsys):
-    try:
-        code = main(argv)
-    except SystemExit as exc:  # argparse's own errors exit from parse_args
-        code = exc.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def finite_difference_A(model, h=1e-6):
@@ -201,6 +193,44 @@ def test_sagittal_3link_basin_over_theta1_theta3_matches_simulate(sag3):
         basin_map(sag3, grid=2, axes=("theta1", "theta3"), x_fixed=[0.0, 0.0, 0.1])
     with pytest.raises(ShapeError, match="x_fixed"):
         basin_map(sag3, grid=2, axes=("theta1", "theta3"), x_fixed=[0.0, 0.0])
+
+
+def test_sagittal_3link_passive_basin_runs_on_the_batch_engine_and_matches_simulate(sag3):
+    """controller 'none' on a 3-joint body: its zero gain has shape (nu, 2n) = (3, 6), so the
+    batch engine takes it (it refused a (3, 4) gain before); every cell's label and fall
+    time equal a separate simulate run's (RK4, 1 ms; fall times within 1e-6 s)."""
+    none = make_controller("none", sag3)
+    assert none.linear_feedback().K.shape == (sag3.nu, 6)
+    bmap = basin_map(sag3, "none", grid=2, range_=0.05, t_final=2.0, compare_lqr=False)
+    assert bmap.info["engine"].startswith("batch")
+    for i, a in enumerate(bmap.theta1):
+        for j, b in enumerate(bmap.theta2):
+            res = simulate(sag3, none, x0=(a, b, 0.0, 0.0, 0.0, 0.0), t_final=2.0, integrator="rk4", dt=1e-3)
+            assert bmap.labels[i, j] == classify(res.outcome, res.x[-1])
+            assert bmap.labels[i, j] == "fell"  # a passive body does not recover from 0.05 rad
+            assert abs(bmap.event_time[i, j] - res.event_time) < 1e-6
+
+
+def test_plot_of_a_3_joint_run_shows_every_angle_and_names_the_pulsed_joint(sag3):
+    """The --plot figure of sagittal-3link: six state lines θ1…θ3, dθ1…dθ3 whose data are
+    result.x's columns exactly (it plotted four, labelled as two joints), the input lines
+    u1…u3, the external torque of the pulse on the knee under the knee's name, and
+    grf_x / grf_z equal to result.grf."""
+    from balance_pin.plotting import result_figure
+
+    r = simulate(sag3, make_controller("lqr", sag3), x0=(0.03, 0.0, -0.02, 0.0, 0.0, 0.0), t_final=0.3,
+                 torque_pulses=[(10.0, 0.1, 0.1, "knee")])
+    ax1, ax2, ax3 = result_figure(r, joint_names=sag3.joint_names).axes
+    assert [ln.get_label() for ln in ax1.lines] == ["θ1 [rad]", "θ2 [rad]", "θ3 [rad]", "dθ1/dt [rad/s]",
+                                                    "dθ2/dt [rad/s]", "dθ3/dt [rad/s]"]
+    for i, ln in enumerate(ax1.lines):
+        np.testing.assert_array_equal(ln.get_ydata(), r.x[:, i])
+    labels = [ln.get_label() for ln in ax2.lines]
+    assert labels == ["u1 [N·m]", "u2 [N·m]", "u3 [N·m]", "external torque on the knee joint [N·m]"]
+    np.testing.assert_array_equal(ax2.lines[3].get_ydata(), r.tau_dist[:, 1])
+    assert r.tau_dist[:, 1].max() > 0 and not r.tau_dist[:, [0, 2]].any()
+    assert [ln.get_label() for ln in ax3.lines[:2]] == ["horizontal grf_x [N]", "vertical grf_z [N] (up)"]
+    np.testing.assert_array_equal(ax3.lines[1].get_ydata(), r.grf[:, 1])
 
 
 # -- initial-state options -------------------------------------------------------------------
