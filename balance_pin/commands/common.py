@@ -295,7 +295,8 @@ _SIM_ARGS = {
     "t_final": ("--t-final", dict(type=float, metavar="S"), "duration of a run, s (default {default})"),
     "integrator": ("--integrator", dict(choices=INTEGRATORS),
                    "adaptive: scipy's solve_ivp solvers (--method, --rtol, --atol); rk4: fixed step "
-                   "--dt (default {default})"),
+                   "--dt; compiled: the same RK4 steps in the batch engine's numba kernel (linear "
+                   "state feedback: lqr, none) (default {default})"),
     "method": ("--method", dict(choices=ADAPTIVE_METHODS), "adaptive solver (default {default})"),
     "dt": ("--dt", dict(type=float, metavar="S"), "RK4 step, s (default {default})"),
     "rtol": ("--rtol", dict(type=float), "adaptive relative tolerance (default {default})"),
@@ -361,7 +362,7 @@ def add_sim_options(parser, base=None, fields=FIELDS, title="simulation"):
 
 
 #: Flags that only act under one setting: field → (governing field, value it needs).
-_ONLY_WITH = {"dt": ("integrator", "rk4"), "rtol": ("integrator", "adaptive"),
+_ONLY_WITH = {"dt": ("integrator", ("rk4", "compiled")), "rtol": ("integrator", "adaptive"),
               "atol": ("integrator", "adaptive"), "method": ("integrator", "adaptive"),
               "control_rate": ("control_mode", "zoh")}
 
@@ -394,10 +395,11 @@ def sim_options_from_args(args, varied=()):
         given["control_mode"] = "zoh"
     options = base.replace(**given) if given else base
     for name, (gov, needed) in _ONLY_WITH.items():
-        if name in given and gov not in varied and getattr(options, gov) != needed:
+        needed = (needed,) if isinstance(needed, str) else needed
+        if name in given and gov not in varied and getattr(options, gov) not in needed:
             flag = _SIM_ARGS[name][0]
-            raise ParameterError(f"{flag} applies only with {_SIM_ARGS[gov][0]} {needed}; this run uses "
-                                 f"{_SIM_ARGS[gov][0]} {getattr(options, gov)}")
+            raise ParameterError(f"{flag} applies only with {_SIM_ARGS[gov][0]} {' or '.join(needed)}; this run "
+                                 f"uses {_SIM_ARGS[gov][0]} {getattr(options, gov)}")
     if "settle_hold" in given and "t_final" not in varied and options.settle_hold > options.t_final:
         raise ParameterError(f"--settle-hold must be at most --t-final = {options.t_final:g} s (no run could "
                              f"be 'stabilized'), got {options.settle_hold:g} s")

@@ -383,7 +383,7 @@ def default_stance_width(model):
 
 
 def feasibility(floor, mu=DEFAULT_MU, stance_width=None, model=None, t=None, base_of_support=None,
-                u=None, torque_limit=None):
+                u=None, torque_limit=None, margins=None):
     """Check the floor forces a real, flat, frictional floor could supply (and the inputs).
 
     Each instant is judged by :func:`constraint_margins`.
@@ -408,6 +408,10 @@ def feasibility(floor, mu=DEFAULT_MU, stance_width=None, model=None, t=None, bas
         Applied inputs, N·m, for the 'torque' check (none: it holds).
     torque_limit : array_like, shape (nu,), optional
         N·m per input (default none: inf).
+    margins : ndarray, shape (N, 4), optional
+        The margins of :func:`constraint_margins` at these instants with these
+        arguments, already evaluated (the compiled kernels of :mod:`balance_pin.sim.kernels`
+        run this same function on every step); default: evaluated here.
 
     Returns
     -------
@@ -431,10 +435,13 @@ def feasibility(floor, mu=DEFAULT_MU, stance_width=None, model=None, t=None, bas
     nu = u.shape[1]
     lim = np.full(nu, np.inf) if torque_limit is None else np.broadcast_to(
         np.asarray(torque_limit, float), (nu,)).astype(float)
-    margins = np.empty((n, len(G.CONSTRAINTS)))
-    cop = np.nan_to_num(floor.cop, nan=0.0)
-    for k in range(n):
-        constraint_margins(float(fx[k]), float(fz[k]), float(cop[k]), u[k], mu, lo, hi, lim, margins[k])
+    if margins is None:
+        margins = np.empty((n, len(G.CONSTRAINTS)))
+        cop = np.nan_to_num(floor.cop, nan=0.0)
+        for k in range(n):
+            constraint_margins(float(fx[k]), float(fz[k]), float(cop[k]), u[k], mu, lo, hi, lim, margins[k])
+    elif np.shape(margins) != (n, len(G.CONSTRAINTS)):
+        raise ShapeError(f"margins: expected shape ({n}, {len(G.CONSTRAINTS)}), found {np.shape(margins)}")
     ok = margins >= 0.0
     unilateral, friction, cop_inside, torque = ok[:, 0], ok[:, 1], ok[:, 2], ok[:, 3]
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -276,12 +276,8 @@ def run_schedule(opts):
     integrator='rk4')`` takes them without perturbations (segments at the samples,
     the control instants and, with a delay τ, at kτ for k <= 8; steps at most dt and τ):
     (start, h, end, update, segment_start), see :func:`balance_pin.sim.numerics.rk4_schedule`."""
-    t_final = opts.t_final
-    samples = numerics.sample_times(t_final, opts.sampling_interval())
-    ct = (numerics.control_instants(t_final, opts.control_rate) if opts.control_mode == "zoh"
-          else np.empty(0))
-    edges = numerics.segment_edges(t_final, samples, ct, (), opts.delay)
-    return numerics.rk4_schedule(edges, opts.dt, opts.delay, ct)
+    rate = opts.control_rate if opts.control_mode == "zoh" else None
+    return numerics.fixed_step_run(opts.t_final, opts.sampling_interval(), opts.dt, rate, opts.delay)[3]
 
 
 def contact_parameters(model, opts, nu):

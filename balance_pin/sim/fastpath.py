@@ -1,24 +1,33 @@
-"""A compiled single run: linear state feedback on a planar chain, for ``simulate``.
+"""``simulate(..., integrator='compiled')``: one closed-loop run on the batch engine's kernel.
 
-:func:`simulate_fast` integrates one closed-loop run with the compiled
-fixed-step RK4 of :mod:`balance_pin.sim.kernels` (the same
-:func:`balance_pin.sim.numerics.rk4_step_into` and chain dynamics as the
-batch engine) at a small step (:data:`FAST_DT`), with every sample time, control update
-and perturbation switch a step boundary, so that on the sample grid it agrees
-with ``simulate``'s adaptive reference (DOP853, rtol 1e-9, atol 1e-11) to about
-1e-9 rad where the closed loop is smooth (runs where the saturation switches
-on or off agree to ~1e-5 rad: the kink is stepped over, not located). It covers: linear state feedback (``lqr``, ``none``: anything whose
-``linear_feedback()`` answers), the model's linear passive elements, torque
-saturation, continuous or zero-order-hold control, torque pulses and pushes
-(mapped to joint torques by the point Jacobian of the chain's geometry).
+The run is ``integrator='rk4'``'s, step for step: the same schedule
+(:func:`balance_pin.sim.numerics.fixed_step_run`: steps of at most ``dt`` and, with a
+delay τ, at most τ, shortened so every sample time, control instant and perturbation
+switch is a step boundary), integrated by the compiled step loop the batch engine
+runs (:func:`balance_pin.sim.kernels.closed_loop_run`, the same
+:func:`~balance_pin.sim.kernels._run_schedule` as :func:`~balance_pin.sim.kernels.closed_loop_batch`)
+on the planar chain read from Pinocchio and accepted against ``pin.aba`` and
+``pin.rnea`` (:class:`balance_pin.sim.batch.BatchDynamics`). It records every
+integrator instant (t = 0, each step's end, the crossing) with its input, acceleration,
+floor wrench (:func:`balance_pin.sim.chain.floor_wrench_into`) and constraint margins
+(:func:`balance_pin.dynamics.forces.constraint_margins`), and the output samples, so
+:func:`balance_pin.sim.simulate.simulate` builds the same
+:class:`~balance_pin.sim.result.SimulationResult` as for its other integrators.
 
-Angle convention: x0 and the returned states are ABSOLUTE (θ_1…θ_n, θ̇_1…θ̇_n),
-rad and rad/s; inputs u in N·m; times in s.
+It covers what the kernel computes: linear state feedback (``lqr``, ``none``: anything
+whose ``linear_feedback()`` answers), the model's linear passive elements, torque
+saturation, continuous or zero-order-hold control, the neural delay (the cubic Hermite
+history of the step nodes, x0 before t = 0, as the 'rk4' integrator), torque pulses and
+pushes (mapped to joint torques by the point Jacobian of the chain's geometry).
+:func:`eligible` says why a case is not covered.
+
+Angle convention: x0 and every state returned are ABSOLUTE (θ_1…θ_n, θ̇_1…θ̇_n), rad
+and rad/s; the kernel integrates Pinocchio's RELATIVE (q, v) and the records are
+converted back. Inputs u in N·m, times in s, forces in N.
 """
 
 from __future__ import annotations
 
-import math
 import weakref
 from dataclasses import dataclass
 
@@ -27,100 +36,124 @@ import pinocchio as pin
 
 from .. import glossary as G
 from ..dynamics import coordinates as coords
+from ..dynamics.forces import FloorForces, ankle_height, center_of_pressure
 from ..errors import ParameterError, ShapeError
-from .batch import BatchDynamics
+from . import chain as ch
+from . import numerics
+from .batch import BatchDynamics, contact_parameters
 from .feedback import LinearFeedback, linear_feedback
-from .perturbations import Disturbances
 
-__all__ = ["FastRun", "simulate_fast", "eligible", "dynamics_for", "sample_times", "FAST_DT"]
+__all__ = ["CompiledRun", "run_compiled", "eligible", "dynamics_for", "COMPILED_WORKS_FOR"]
 
-#: s, the RK4 step of the fast path (its error on the smooth thesis runs is below 1e-9 rad).
-FAST_DT = 1e-3
-_EPS_T = 1e-12  # s: times closer than this are the same instant
+#: What the compiled path runs (for error messages).
+COMPILED_WORKS_FOR = ("linear state feedback (lqr, none), linear passive springs, saturation, "
+                      "continuous or zero-order-hold control, delay, torque pulses and pushes")
 
 
 @dataclass
-class FastRun:
-    """One fast run, on the sample grid (plus the event instant if it stopped).
+class CompiledRun:
+    """The records of one compiled run (ABSOLUTE states).
 
     Attributes
     ----------
-    t : ndarray, shape (M,)
-        s.
-    x : ndarray, shape (M, 2n)
-        ABSOLUTE state, rad and rad/s.
-    u : ndarray, shape (M, nu)
-        The input applied: the saturated feedback at the sample (continuous) or
-        the value held (zoh), N·m.
+    t, x, u, ddtheta, grf, ankle_moment, cop, margins : ndarray
+        The integrator's instants (t = 0, each step's end, the crossing): shapes
+        (M,), (M, 2n) rad and rad/s, (M, nu) N·m, (M, n) rad/s², (M, 2) N, (M,) N·m,
+        (M,) m (NaN without contact), (M, 4) (:data:`balance_pin.glossary.CONSTRAINTS`).
+    s_t, s_x, s_u, s_ddtheta, s_grf, s_ankle_moment, s_cop, s_margins : ndarray
+        The same at the output samples (plus the crossing if it fell).
+    s_tau_dist : ndarray, shape (S, n)
+        External joint torques at the samples, RELATIVE coordinates, N·m.
+    s_com : ndarray, shape (S, 2)
+        Whole-body centre of mass (x along the horizontal axis, z up), m.
     outcome : str or None
-        'fell', 'diverged' (:mod:`balance_pin.glossary`) or None (reached t_final).
+        'fell', 'diverged' or None (reached t_final; the caller settles it).
     event_time : float or None
         s.
     message : str
-    dt : float
-        RK4 step, s.
+    violation : ndarray, shape (3,)
+        The kernel's first violation (t s, constraint index, amount; NaN, -1, NaN if none).
     """
 
     t: np.ndarray
     x: np.ndarray
     u: np.ndarray
+    ddtheta: np.ndarray
+    grf: np.ndarray
+    ankle_moment: np.ndarray
+    cop: np.ndarray
+    margins: np.ndarray
+    s_t: np.ndarray
+    s_x: np.ndarray
+    s_u: np.ndarray
+    s_ddtheta: np.ndarray
+    s_grf: np.ndarray
+    s_ankle_moment: np.ndarray
+    s_cop: np.ndarray
+    s_margins: np.ndarray
+    s_tau_dist: np.ndarray
+    s_com: np.ndarray
     outcome: str | None
     event_time: float | None
     message: str
-    dt: float
+    violation: np.ndarray
 
 
-_DYNAMICS = weakref.WeakKeyDictionary()
+class _Body:
+    """What the compiled path reads from a model once: the accepted chain and its floor map."""
+
+    def __init__(self, model):
+        self.dyn = BatchDynamics(model)
+        self.fmap = self.height = self.com_map = None
+        if self.dyn.fast and self.dyn.has_floor:
+            c = self.dyn.chain
+            self.fmap = ch.floor_map(c, model)
+            self.height = ankle_height(model)
+            _, horizontal, up = model.plane_axes
+            axes = np.array([horizontal, up])
+            # plane coordinates (from the first joint) → (x, z) of model.center_of_mass
+            self.com_map = (axes @ c.basis[:2].T, axes @ c.origin)
+        n = self.dyn.n
+        self.Pn, self.Pinv = coords.state_transform(n)
+        self.T = coords.angle_transform(n)[0]
+
+
+_BODIES = weakref.WeakKeyDictionary()
+
+
+def _body(model):
+    try:
+        return _BODIES[model]
+    except (KeyError, TypeError):
+        body = _Body(model)
+        try:
+            _BODIES[model] = body
+        except TypeError:  # not weak-referenceable: not cached
+            pass
+        return body
 
 
 def dynamics_for(model):
     """The :class:`BatchDynamics` of ``model``, read once per model object (cached)."""
-    try:
-        return _DYNAMICS[model]
-    except (KeyError, TypeError):
-        dyn = BatchDynamics(model)
-        try:
-            _DYNAMICS[model] = dyn
-        except TypeError:  # not weak-referenceable: not cached
-            pass
-        return dyn
+    return _body(model).dyn
 
 
-def eligible(model, controller, options, dynamics=None):
-    """(True, '') if :func:`simulate_fast` can run this case, else (False, reason):
-    the controller must be a linear state feedback (or None), the options not
-    ``linear``, and the model a planar chain the batch engine accepts."""
+def eligible(model, controller, options):
+    """(True, '') if the compiled path runs this case, else (False, the reason): the
+    controller must be a linear state feedback (``linear_feedback()``) or None, the
+    options not ``linear``, and the model a planar chain with linear passive elements
+    that the batch engine accepts (with floor forces: a BalanceModel)."""
     if options.linear:
-        return False, "linear=True simulates the linearization"
+        return False, "linear=True simulates the linearization (the compiled path runs the nonlinear chain)"
     if controller is not None and linear_feedback(controller) is None:
-        return False, f"{type(controller).__name__} is not a linear state feedback"
-    dyn = dynamics if dynamics is not None else dynamics_for(model)
-    if not dyn.fast:
-        return False, dyn.reason
+        name = getattr(controller, "name", type(controller).__name__)
+        return False, f"controller {name!r} is not a linear state feedback (it has no linear_feedback())"
+    body = _body(model)
+    if not body.dyn.fast:
+        return False, body.dyn.reason
+    if body.fmap is None:
+        return False, f"{type(model).__name__} has no floor forces (not a BalanceModel)"
     return True, ""
-
-
-def sample_times(t_final, sample_dt):
-    """The output grid: 0, sample_dt, 2 sample_dt, … and t_final, s."""
-    n = int(math.floor(t_final / sample_dt + 1e-9))
-    ts = np.arange(n + 1) * sample_dt
-    if t_final - ts[-1] > _EPS_T:
-        ts = np.append(ts, t_final)
-    ts[-1] = min(ts[-1], t_final)
-    return ts
-
-
-def _merge(*groups):
-    ts = np.sort(np.concatenate([np.asarray(g, float).ravel() for g in groups]))
-    return ts[np.concatenate([[True], np.diff(ts) > _EPS_T])] if ts.size else ts
-
-
-def _member(sorted_ts, ts):
-    """For each of ts: is it in sorted_ts (within _EPS_T)?"""
-    if sorted_ts.size == 0:
-        return np.zeros(len(ts), bool)
-    i = np.clip(np.searchsorted(sorted_ts, ts - _EPS_T), 0, sorted_ts.size - 1)
-    return np.abs(sorted_ts[i] - ts) <= _EPS_T
 
 
 def _pushes(model, chain, dist):
@@ -135,85 +168,140 @@ def _pushes(model, chain, dist):
     return np.array(rows, float).reshape(-1, 6)
 
 
-def simulate_fast(model, controller, x0, options, torque_pulses=(), pushes=(), *, dynamics=None, dt=FAST_DT):
-    """One closed-loop run on the compiled planar-chain path.
+def _states(dist, ts, n):
+    """The perturbation state at times ts (M,): external joint torque of the pulses (M, n)
+    N·m (RELATIVE) and the pushes' switches (M, P), each on over [start, end)."""
+    ts = np.asarray(ts, float)[:, None]
+    tau = np.zeros((ts.shape[0], n))
+    for p, d in zip(dist.pulses, dist._pulse_dirs):
+        tau += ((p.start <= ts) & (ts < p.end)) * (p.amplitude * np.asarray(d, float))[None, :]
+    on = np.zeros((ts.shape[0], len(dist.pushes)))
+    for j, p in enumerate(dist.pushes):
+        on[:, j] = ((p.start <= ts) & (ts < p.end))[:, 0]
+    return tau, on
+
+
+def _perturbation_tables(dist, edges, schedule, n):
+    """The kernel's ``pert`` tables (see :func:`balance_pin.sim.kernels._run_schedule`):
+    one row per segment (the state at its middle, as ``simulate`` decides), plus a row
+    for each node whose own state (at its instant) is neither its step's segment's
+    nor the previous one's; the row of every step and node."""
+    st, sh, se, upd, first = schedule
+    K = st.size
+    seg = np.cumsum(first) - 1
+    mids = 0.5 * (edges[:-1] + edges[1:])
+    tau_s, on_s = _states(dist, mids, n)
+    nodes = np.concatenate([[0.0], se])
+    tau_n, on_n = _states(dist, nodes, n)
+    nxt = np.append(seg, seg[-1])
+    prv = np.concatenate([[seg[0]], seg])
+    row_s = np.hstack([tau_s, on_s])
+    row_n = np.hstack([tau_n, on_n])
+    same_next = np.all(row_n == row_s[nxt], axis=1)
+    same_prev = np.all(row_n == row_s[prv], axis=1)
+    node = np.where(same_next, nxt, prv).astype(np.int64)
+    extra = np.flatnonzero(~same_next & ~same_prev)
+    node[extra] = len(mids) + np.arange(extra.size)
+    table = np.vstack([row_s, row_n[extra]])
+    ptau = np.ascontiguousarray(table[:, :n])
+    ppush = np.ascontiguousarray(table[:, n:])
+    assert node.size == K + 1
+    return ptau, ppush, np.ascontiguousarray(seg.astype(np.int64)), node
+
+
+def run_compiled(model, controller, x0, options, dist):
+    """One closed-loop run on the compiled path, recorded at every integrator instant.
 
     Parameters
     ----------
     model : BalanceModel
-    controller : LinearFeedback or a controller with ``linear_feedback()``, or None
-        u = u_eq - K (x - x_eq) on the absolute state (None: u = 0).
-    x0 : array_like, shape (2n,)
-        Initial ABSOLUTE state, rad and rad/s (inside the fall and divergence limits).
+    controller : LinearFeedback, a controller with ``linear_feedback()``, or None
+        u = u_eq − K (x − x_eq) on the ABSOLUTE state, saturated at ``torque_limit``
+        (None: u = 0).
+    x0 : ndarray, shape (2n,)
+        Initial ABSOLUTE state, rad and rad/s (validated by the caller).
     options : SimOptions
-        Read: t_final, sample_dt, control_mode, control_rate, torque_limit,
-        fall_limit, diverge_rate (the integrator fields are not: the run is RK4 at ``dt``).
-    torque_pulses, pushes : sequences
-        As ``simulate`` (:class:`balance_pin.sim.perturbations.TorquePulse`, ``Push``
-        or tuples); a perturbation is on over a segment if it is on at the
-        segment's middle, as ``simulate``.
-    dynamics : BatchDynamics, optional
-        Reuse a model already read (default :func:`dynamics_for`, cached per model).
-    dt : float
-        Largest RK4 step, s.
+        Read: t_final, dt, sample_dt, control_mode, control_rate, torque_limit, delay,
+        fall_limit, diverge_rate, mu, stance_width (the adaptive fields are not used).
+    dist : Disturbances
+        The run's torque pulses and pushes.
 
     Returns
     -------
-    FastRun
+    CompiledRun
+
+    Raises
+    ------
+    ParameterError
+        The case is not eligible (:func:`eligible`), naming why.
     """
-    dyn = dynamics if dynamics is not None else dynamics_for(model)
-    if not dyn.fast:
-        raise ParameterError(f"the fast path needs a planar chain: {dyn.reason}")
+    ok, why = eligible(model, controller, options)
+    if not ok:
+        raise ParameterError(f"integrator='compiled' cannot run this case: {why}; integrator='rk4' or "
+                             f"'adaptive' can (the compiled path covers {COMPILED_WORKS_FOR})")
+    body = _body(model)
+    dyn, c = body.dyn, body.dyn.chain
     n, nu = dyn.n, dyn.nu
     fb = (LinearFeedback(np.zeros((nu, 2 * n)), np.zeros(2 * n), np.zeros(nu)) if controller is None
           else linear_feedback(controller))
-    if fb is None:
-        raise ParameterError(f"the fast path needs a linear state feedback, got {type(controller).__name__}")
     K = np.ascontiguousarray(np.asarray(fb.K, float))
     if K.shape != (nu, 2 * n):
         raise ShapeError(f"feedback gain K: expected shape ({nu}, {2 * n}), found {K.shape}")
-    x0 = np.asarray(x0, float)
-    if x0.shape != (2 * n,):
-        raise ShapeError(f"x0: expected shape ({2 * n},), found {x0.shape}")
-    c = dyn.chain
-    dist = Disturbances(model, torque_pulses, pushes)
-    t_final = options.t_final
-    samples = sample_times(t_final, options.sampling_interval())
     zoh = options.control_mode == "zoh"
-    control_times = (np.arange(int(math.floor(t_final * options.control_rate + 1e-9)) + 1) / options.control_rate
-                     if zoh else np.empty(0))
-    inner = [p for p in dist.breakpoints if _EPS_T < p < t_final - _EPS_T]
-    edges = _merge([0.0, t_final], inner, control_times[(control_times > _EPS_T) & (control_times < t_final - _EPS_T)],
-                   samples[(samples > _EPS_T) & (samples < t_final - _EPS_T)])
-    starts, mids = edges[:-1], 0.5 * (edges[:-1] + edges[1:])
-    seg_steps = np.maximum(1, np.ceil((edges[1:] - starts) / dt - 1e-9)).astype(np.int64)
-    seg_update = _member(control_times, starts) if zoh else np.zeros(len(starts), bool)
-    seg_sample = np.append(_member(samples, starts), _member(samples, edges[-1:]))
-    seg_tau = np.zeros((len(starts), n))
-    for p, d in zip(dist.pulses, dist._pulse_dirs):
-        on = (p.start <= mids) & (mids < p.end)
-        seg_tau[on] += p.amplitude * np.asarray(d, float)
-    push_rows = _pushes(model, c, dist)
-    seg_push = np.zeros((len(mids), len(dist.pushes)))
-    for j, p in enumerate(dist.pushes):
-        seg_push[:, j] = (p.start <= mids) & (mids < p.end)
-    hold = 1 if zoh else 0
-    m_out = len(samples) + 1
-    out_t, out_x, out_u = np.empty(m_out), np.empty((m_out, 2 * n)), np.empty((m_out, nu))
-    Pn, Pinv = coords.state_transform(n)
+    samples, _, edges, schedule = numerics.fixed_step_run(
+        options.t_final, options.sampling_interval(), options.dt, options.control_rate if zoh else None,
+        options.delay, dist.breakpoints)
+    st, sh, se, upd, first = schedule
+    Ks = st.size
+    if dist:
+        pert = _perturbation_tables(dist, edges, schedule, n)
+        pushes = _pushes(model, c, dist)
+    else:
+        pert = (np.zeros((0, n)), np.zeros((0, 0)), np.zeros(0, np.int64), np.zeros(0, np.int64))
+        pushes = np.zeros((0, 6))
+    smp = np.append(numerics.member(samples, st) & first, numerics.member(samples, [options.t_final]))
+    M, S = Ks + 2, samples.size + 1
+
+    def bufs(m):
+        return (np.empty(m), np.empty((m, 2 * n)), np.empty((m, nu)), np.empty((m, n)), np.empty((m, 3)),
+                np.empty((m, 4)))
+
+    tr, sm = bufs(M), bufs(S)
+    sm_td, sm_com, counts = np.empty((S, n)), np.empty((S, 2)), np.zeros(2, np.int64)
+    rec = (True, smp, tr, sm, sm_td, sm_com, counts)
+    fpar, cap = contact_parameters(model, options, nu)
+    out_x, viol = np.empty(2 * n), np.empty(3)
     from . import kernels  # numba: loaded only where the compiled path runs
 
-    rows, code, te = kernels.closed_loop_segments(
-        np.ascontiguousarray(Pinv @ x0), c.geom, c.gravity, c.S, c.K_spring, c.D_spring, K,
+    code, _, event = kernels.closed_loop_run(
+        np.ascontiguousarray(body.Pinv @ x0), c.geom, c.gravity, c.S, c.K_spring, c.D_spring, K,
         np.asarray(fb.x_eq, float).reshape(2 * n), np.asarray(fb.u_eq, float).reshape(nu),
-        options.torque_limits(nu), hold, edges, seg_steps, seg_update, seg_tau, seg_push, push_rows,
-        seg_sample, options.fall_limit, options.diverge_rate, out_t, out_x, out_u)
+        options.torque_limits(nu), st, sh, se, upd, first, 1 if zoh else 0, options.fall_limit,
+        options.diverge_rate, options.delay, True, body.fmap, fpar, cap, pushes, pert, rec, out_x, viol)
+    nt, ns = int(counts[0]), int(counts[1])
+
+    def absolute(b, m):
+        t, x, u, a, w, marg = (arr[:m] for arr in b)
+        force = w[:, :2].copy()
+        return (t.copy(), x @ body.Pn.T, u.copy(), a @ body.T.T, force, w[:, 2].copy(),
+                center_of_pressure(force, w[:, 2], height=body.height), marg.copy())
+
+    A, B = body.com_map
     outcome, event_time, message = None, None, "reached t_final"
-    if code == kernels.FELL:
-        outcome, event_time = G.FELL, float(te)
-        message = f"an angle reached fall_limit = {options.fall_limit:g} rad at t = {te:g} s"
-    elif code == kernels.DIVERGED:
-        outcome, event_time = G.DIVERGED, float(te)
-        message = f"diverged (non-finite state or a rate reached {options.diverge_rate:g} rad/s) at t = {te:g} s"
-    return FastRun(t=out_t[:rows].copy(), x=out_x[:rows] @ Pn.T, u=out_u[:rows].copy(), outcome=outcome,
-                   event_time=event_time, message=message, dt=dt)
+    trace = absolute(tr, nt)
+    if code == kernels.FELL or code == kernels.DIVERGED:
+        event_time = float(event)
+        lim = np.concatenate([np.full(n, options.fall_limit), np.full(n, options.diverge_rate)])
+        xe = trace[1][-1] if nt else np.zeros(2 * n)
+        reach = np.abs(xe) / lim
+        if reach.max() >= 1.0 - 1e-9:  # the crossing (interpolated to the limit inside its step)
+            i = int(np.argmax(reach[:n])) if code == kernels.FELL else n + int(np.argmax(reach[n:]))
+            outcome = G.FELL if i < n else G.DIVERGED
+            unit = "rad" if i < n else "rad/s"
+            message = f"|{G.state_names(n)[i]}| reached {lim[i]:g} {unit} at t = {event_time:g} s"
+        else:  # the state became non-finite inside the step starting at event_time
+            outcome = G.DIVERGED
+            message = f"non-finite dynamics at t = {event_time:g} s"
+    s = absolute(sm, ns)
+    return CompiledRun(*trace, *s, s_tau_dist=sm_td[:ns].copy(), s_com=sm_com[:ns] @ A.T + B,
+                       outcome=outcome, event_time=event_time, message=message, violation=viol.copy())

@@ -7,8 +7,9 @@ chain dynamics (:func:`forward_dynamics`, :func:`closed_loop_rhs`, …) of
 :mod:`balance_pin.sim.chain`'s, compiled with the functions they call by name
 bound to their compiled forms (:func:`_compiled`). The two kernels below only
 loop: :func:`closed_loop_batch` over many runs (threads, ``prange``) for the
-batch engine, :func:`closed_loop_segments` over the segments of one run for the
-fast single-run path (:mod:`balance_pin.sim.fastpath`).
+batch engine, :func:`closed_loop_run` over one run, recording every step, for
+``simulate(..., integrator='compiled')`` (:mod:`balance_pin.sim.fastpath`). Both run
+the same step loop (:func:`_run_schedule`), compiled once.
 
 States inside the kernels are RELATIVE (q, v); the feedback, the fall and the
 divergence tests act on the ABSOLUTE angles θ_i = q_1 + … + q_i and their rates.
@@ -197,42 +198,112 @@ def _step_and_check(t, x, h, args, n, fall_limit, diverge_rate, work, xn, th0, w
     return code, frac
 
 
-def _check_instant(t, x, acc, off, u, geom, gravity, pushes, P, fmap, fpar, cap, wbuf, marg, viol):
+def _check_instant(t, x, acc, off, u, geom, gravity, pushes, P, fmap, fpar, cap, wbuf, marg, viol, ok, tr, row):
     """The constraint margins (:func:`balance_pin.dynamics.forces.constraint_margins`) at
     one instant t of a run: the floor wrench of the RELATIVE state x and accelerations
     acc[off:off + n], mapped by ``fmap`` (:func:`balance_pin.sim.chain.floor_map`), the
     applied input u; ``fpar`` = (μ, cop_min m, cop_max m), ``cap`` the torque capacity
-    (N·m). On a negative margin writes viol = (t, constraint index, amount) (the
-    first in CONSTRAINTS order) and returns True."""
+    (N·m). With ``ok`` (no violation found yet), on a negative margin writes viol =
+    (t, constraint index, amount) (the first in CONSTRAINTS order) and returns True.
+    With row >= 0 records the instant in row ``row`` of ``tr`` = (t s, x (2n,) relative,
+    u (nu,) N·m, acc (n,) rad/s², (grf_x, grf_z) N and ankle moment N·m, margins (4,))."""
     _floor_wrench_nonrt(geom, gravity, x, acc, off, pushes, P, wbuf)
     fx = fmap[0] * wbuf[0] + fmap[1] * wbuf[1] + fmap[2]
     fz = fmap[3] * wbuf[0] + fmap[4] * wbuf[1] + fmap[5]
     mom = fmap[6] * wbuf[2]
     cop = -(mom + fmap[7] * fx) / fz if fz > 0.0 else 0.0
     _margins_nonrt(fx, fz, cop, u, fpar[0], fpar[1], fpar[2], cap, marg)
-    for j in range(marg.shape[0]):
-        if marg[j] < 0.0:
-            viol[0] = t
-            viol[1] = j
-            viol[2] = -marg[j]
-            return True
+    if row >= 0:
+        tt, tx, tu, ta, tw, tm = tr
+        tt[row] = t
+        for i in range(tx.shape[1]):
+            tx[row, i] = x[i]
+        for j in range(tu.shape[1]):
+            tu[row, j] = u[j]
+        for i in range(ta.shape[1]):
+            ta[row, i] = acc[off + i]
+        tw[row, 0] = fx
+        tw[row, 1] = fz
+        tw[row, 2] = mom
+        for j in range(tm.shape[1]):
+            tm[row, j] = marg[j]
+    if ok:
+        for j in range(marg.shape[0]):
+            if marg[j] < 0.0:
+                viol[0] = t
+                viol[1] = j
+                viol[2] = -marg[j]
+                return True
     return False
 
 
+def _load_row(args, ptau, ppush, row):
+    """The perturbation state ``row`` of the tables into the right-hand side's args: the
+    external joint torque ptau[row] (n,) N·m into tau_ext, the push switches ppush[row]
+    (P,) into the pushes' ``on`` column."""
+    tau_ext = args[11]
+    push = args[12]
+    for i in range(tau_ext.shape[0]):
+        tau_ext[i] = ptau[row, i]
+    for p in range(push.shape[0]):
+        push[p, 5] = ppush[row, p]
+
+
+def _sample_into(t, x, acc, off, u, args, fmap, fpar, cap, wbuf, marg, viol, sm, sm_td, sm_com, row):
+    """Record the output sample (t, x, u, acc) in row ``row`` of ``sm`` (as the trace of
+    :func:`_check_instant`, with its floor wrench and margins), its external joint torque
+    (pulses + pushes, RELATIVE, N·m) in sm_td and the whole-body centre of mass (plane
+    coordinates from the first joint, m) in sm_com."""
+    geom, gravity, pushes, P, tau_ext = args[0], args[1], args[12], args[13], args[11]
+    n = geom.shape[0] if NJ == 0 else NJ
+    _check_instant(t, x, acc, off, u, geom, gravity, pushes, P, fmap, fpar, cap, wbuf, marg, viol, False, sm, row)
+    td = sm_td[row]
+    for i in range(n):  # P: the joint positions at x (floor_wrench_into)
+        td[i] = tau_ext[i]
+    for r in range(pushes.shape[0]):
+        if pushes[r, 5] != 0.0:
+            _push_torque_into(geom, P, int(pushes[r, 0]), pushes[r, 1], pushes[r, 2], pushes[r, 3], pushes[r, 4], td)
+    m = 0.0
+    cx = 0.0
+    cz = 0.0
+    for i in range(n):
+        m += geom[i, 1]
+        cx += geom[i, 1] * P[i, 2]
+        cz += geom[i, 1] * P[i, 3]
+    sm_com[row, 0] = cx / m
+    sm_com[row, 1] = cz / m
+
+
 def _run_schedule(x, xn, st, sh, se, upd, first, args, n, fall_limit, diverge_rate, work, th0, w0, th1, w1,
-                  check, fmap, fpar, cap, fbuf, ubuf, wbuf, marg, viol):
-    """The step loop of one run of :func:`closed_loop_batch` over the schedule of
-    :func:`balance_pin.sim.numerics.rk4_schedule` (st, sh, se, upd, first; K steps). The
-    buffers x, xn (2n,) alternate and the final state is left in x. args as for
-    :func:`closed_loop_rhs`; with hold != 0 its u_held is sampled at steps with upd;
-    with a delay (args[18][0] = τ > 0) the history is filled as ``simulate``'s RK4
-    does (the derivative at each step's end is evaluated: f_new). With ``check``, every
-    instant of ``simulate``'s result.steps (t = 0, each step's end, the crossing) is
-    judged by :func:`_check_instant` until the first violation (into viol). Returns
+                  check, fmap, fpar, cap, fbuf, ubuf, wbuf, marg, viol, pert, rec):
+    """The step loop of one run over the schedule of
+    :func:`balance_pin.sim.numerics.rk4_schedule` (st, sh, se, upd, first; K steps), for
+    the batch engine (:func:`closed_loop_batch`) and ``simulate``'s compiled path
+    (:func:`closed_loop_run`). The buffers x, xn (2n,) alternate and the final state is
+    left in x. args as for :func:`closed_loop_rhs`; with hold != 0 its u_held is sampled
+    at steps with upd; with a delay (args[18][0] = τ > 0) the history is filled as
+    ``simulate``'s RK4 does (the derivative at each step's end is evaluated: f_new).
+
+    ``pert`` = (ptau (R, n), ppush (R, P), stage (K,), node (K + 1,)): tables of
+    perturbation states (external joint torque N·m, push switches) and the row in
+    effect in each step's stages and at each node (t = 0 and each step's end); R = 0:
+    none (args' own tau_ext and pushes stay). With ``check``, every node (the instants
+    of ``simulate``'s result.steps: t = 0, each step's end, the crossing) is judged by
+    :func:`_check_instant` until the first violation (into viol). ``rec`` = (on, smp
+    (K + 1,) bool, trace, samples, sm_td, sm_com, counts (2,)): with ``on`` every node is
+    recorded in ``trace`` (see :func:`_check_instant`) and the output samples (the state
+    at the start of step k where smp[k], after a hold's update; at the end where smp[K];
+    the crossing) by :func:`_sample_into`; counts = (trace rows, sample rows). Returns
     (code, steps taken, event time s or NaN)."""
     Kfb, x_eq, u_eq, lim, hold, u_held = args[5], args[6], args[7], args[8], args[9], args[10]
     geom, gravity, pushes, P, u_now = args[0], args[1], args[12], args[13], args[17]
     hist = args[18]
+    ptau, ppush, stage, node = pert
+    on, smp, tr, sm, sm_td, sm_com, counts = rec
+    has_pert = ptau.shape[0] > 0
+    cur = -1
+    nt = 0
+    ns = 0
     tau_d = hist[0]
     delayed = tau_d > 0.0
     count, t0s, t1s, X, F0, F1, xd = hist[1], hist[2], hist[3], hist[4], hist[5], hist[6], hist[7]
@@ -240,6 +311,7 @@ def _run_schedule(x, xn, st, sh, se, upd, first, args, n, fall_limit, diverge_ra
     viol[1] = -1.0
     viol[2] = math.nan
     ok = check
+    judge = check or on
     if delayed:
         count[0] = 0
         for i in range(2 * n):
@@ -253,38 +325,71 @@ def _run_schedule(x, xn, st, sh, se, upd, first, args, n, fall_limit, diverge_ra
     k = 0
     while k < K:
         t = st[k]
+        if has_pert and stage[k] != cur:
+            cur = stage[k]
+            _load_row(args, ptau, ppush, cur)
         node_done = delayed and k > 0  # with a delay, node k was judged with f_new of step k - 1
         if hold != 0 and upd[k]:
-            if k > 0 and ok and not delayed:  # node k with the input held until now
-                _closed_loop_rhs_nonrt(t, a, args, fbuf)
-                if _check_instant(se[k - 1], a, fbuf, n, u_held, geom, gravity, pushes, P, fmap, fpar, cap,
-                                  wbuf, marg, viol):
-                    ok = False
+            if k > 0 and not delayed:  # node k with the input held until now
+                if judge:
+                    if has_pert and node[k] != cur:
+                        _load_row(args, ptau, ppush, node[k])
+                    _closed_loop_rhs_nonrt(t, a, args, fbuf)
+                    if _check_instant(se[k - 1], a, fbuf, n, u_held, geom, gravity, pushes, P, fmap, fpar, cap,
+                                      wbuf, marg, viol, ok, tr, nt if on else -1):
+                        ok = False
+                    if on:
+                        nt += 1
+                    if has_pert and node[k] != cur:
+                        _load_row(args, ptau, ppush, cur)
                 node_done = True
             if delayed:
                 _history_state_nonrt(t - tau_d, count[0], t0s, t1s, X, F0, F1, xd)
                 _feedback_nonrt(xd, Kfb, x_eq, u_eq, lim, u_held)
             else:
                 _feedback_nonrt(a, Kfb, x_eq, u_eq, lim, u_held)
+        if on and smp[k]:  # an output sample: the state now, the input applied from now on
+            if has_pert and node[k] != cur:
+                _load_row(args, ptau, ppush, node[k])
+            _closed_loop_rhs_nonrt(t, a, args, fbuf)
+            _sample_into(t, a, fbuf, n, u_now, args, fmap, fpar, cap, wbuf, marg, viol, sm, sm_td, sm_com, ns)
+            ns += 1
+            if has_pert and node[k] != cur:
+                _load_row(args, ptau, ppush, cur)
         c, frac = _step_and_check(t, a, sh[k], args, n, fall_limit, diverge_rate, work, b, th0, w0, th1, w1)
-        if ok and not node_done:  # node k: the step's first stage is its derivative
-            if hold != 0:
-                u = u_held
+        if judge and not node_done:  # node k: the step's first stage is its derivative
+            if has_pert and node[k] != cur:  # a switch at this instant: its own derivative
+                _load_row(args, ptau, ppush, node[k])
+                _closed_loop_rhs_nonrt(t, a, args, fbuf)
+                u = u_now
+                acc = fbuf
+                _load_row(args, ptau, ppush, cur)
             else:
-                u = _feedback_nonrt(a, Kfb, x_eq, u_eq, lim, ubuf)  # k = 0 with a delay: x(-τ) = x0
-            if _check_instant(se[k - 1] if k > 0 else 0.0, a, work[0], n, u, geom, gravity, pushes, P, fmap,
-                              fpar, cap, wbuf, marg, viol):
+                acc = work[0]
+                if hold != 0:
+                    u = u_held
+                else:
+                    u = _feedback_nonrt(a, Kfb, x_eq, u_eq, lim, ubuf)  # k = 0 with a delay: x(-τ) = x0
+            if _check_instant(se[k - 1] if k > 0 else 0.0, a, acc, n, u, geom, gravity, pushes, P, fmap,
+                              fpar, cap, wbuf, marg, viol, ok, tr, nt if on else -1):
                 ok = False
+            if on:
+                nt += 1
         k += 1
         if c >= 0:
             code = c
             if frac >= 0.0:
                 event = t + frac * sh[k - 1]
-                if ok:  # the crossing instant, with the input in effect there
+                if judge:  # the crossing instant, with the input in effect there
                     _closed_loop_rhs_nonrt(event, b, args, fbuf)
                     if _check_instant(event, b, fbuf, n, u_now, geom, gravity, pushes, P, fmap, fpar, cap,
-                                      wbuf, marg, viol):
+                                      wbuf, marg, viol, ok, tr, nt if on else -1):
                         ok = False
+                    if on:
+                        nt += 1
+                        _sample_into(event, b, fbuf, n, u_now, args, fmap, fpar, cap, wbuf, marg, viol, sm,
+                                     sm_td, sm_com, ns)
+                        ns += 1
             else:
                 event = t
             a, b = b, a
@@ -299,18 +404,56 @@ def _run_schedule(x, xn, st, sh, se, upd, first, args, n, fall_limit, diverge_ra
                 F0[j, i] = F1[j - 1, i] if j > 0 and not first[j] else work[0, i]
             _closed_loop_rhs_nonrt(t + sh[j], b, args, F1[j])
             count[0] = j + 1
-            if ok and _check_instant(se[j], b, F1[j], n, u_now, geom, gravity, pushes, P, fmap, fpar, cap,
-                                     wbuf, marg, viol):
-                ok = False
+            if judge:
+                if has_pert and node[k] != cur:  # a switch at this instant: its own derivative
+                    cur = node[k]
+                    _load_row(args, ptau, ppush, cur)
+                    _closed_loop_rhs_nonrt(se[j], b, args, fbuf)
+                    acc = fbuf
+                else:
+                    acc = F1[j]
+                if _check_instant(se[j], b, acc, n, u_now, geom, gravity, pushes, P, fmap, fpar, cap,
+                                  wbuf, marg, viol, ok, tr, nt if on else -1):
+                    ok = False
+                if on:
+                    nt += 1
         a, b = b, a
         flip = not flip
-    if code == NOT_SETTLED and ok and not delayed and K > 0:  # the last node
+    if code == NOT_SETTLED and K > 0 and (on or (judge and not delayed)):  # the last node
+        if has_pert and node[K] != cur:
+            _load_row(args, ptau, ppush, node[K])
         _closed_loop_rhs_nonrt(se[K - 1], a, args, fbuf)
-        _check_instant(se[K - 1], a, fbuf, n, u_now, geom, gravity, pushes, P, fmap, fpar, cap, wbuf, marg, viol)
+        if not delayed:
+            if _check_instant(se[K - 1], a, fbuf, n, u_now, geom, gravity, pushes, P, fmap, fpar, cap, wbuf,
+                              marg, viol, ok, tr, nt if on else -1):
+                ok = False
+            if on:
+                nt += 1
+        if on and smp[K]:
+            _sample_into(se[K - 1], a, fbuf, n, u_now, args, fmap, fpar, cap, wbuf, marg, viol, sm, sm_td,
+                         sm_com, ns)
+            ns += 1
+    if on:
+        counts[0] = nt
+        counts[1] = ns
     if flip:  # the final state is in xn
         for i in range(2 * n):
             x[i] = xn[i]
     return code, k, event
+
+
+def _no_pert(n):
+    """The perturbation tables of a run without perturbations (see :func:`_run_schedule`)."""
+    return (np.zeros((0, n)), np.zeros((0, 0)), np.zeros(0, np.int64), np.zeros(0, np.int64))
+
+
+def _no_rec(n, nu):
+    """The records of a run that records nothing (see :func:`_run_schedule`)."""
+    tr = (np.zeros(0), np.zeros((0, 2 * n)), np.zeros((0, nu)), np.zeros((0, n)), np.zeros((0, 3)),
+          np.zeros((0, 4)))
+    sm = (np.zeros(0), np.zeros((0, 2 * n)), np.zeros((0, nu)), np.zeros((0, n)), np.zeros((0, 3)),
+          np.zeros((0, 4)))
+    return (False, np.zeros(1, np.bool_), tr, sm, np.zeros((0, n)), np.zeros((0, 2)), np.zeros(2, np.int64))
 
 
 def _closed_loop_batch_kernel(x0, geom, gravity, S, Ks, Ds, Kfb, x_eq, u_eq, lim, st, sh, se, upd, first, hold,
@@ -347,7 +490,7 @@ def _closed_loop_batch_kernel(x0, geom, gravity, S, Ks, Ds, Kfb, x_eq, u_eq, lim
         viol = np.empty(3)
         code, k, event = _run_schedule(x, xn, st, sh, se, upd, first, args, n, fall_limit, diverge_rate, work,
                                        th0, w0, th1, w1, check, fmap, fpar, cap, np.empty(2 * n), np.empty(nu),
-                                       np.empty(3), np.empty(4), viol)
+                                       np.empty(3), np.empty(4), viol, _no_pert(n), _no_rec(n, nu))
         if code == NOT_SETTLED:
             _absolute(x, n, th1, w1)
             if settled(np.concatenate((th1, w1)), n, settle_angle, settle_rate):
@@ -360,77 +503,33 @@ def _closed_loop_batch_kernel(x0, geom, gravity, S, Ks, Ds, Kfb, x_eq, u_eq, lim
     return 0
 
 
-def _closed_loop_segments_kernel(x0, geom, gravity, S, Ks, Ds, Kfb, x_eq, u_eq, lim, hold, edges, seg_steps,
-                         seg_update, seg_tau, seg_push_on, pushes, seg_sample, fall_limit, diverge_rate,
-                         out_t, out_x, out_u):
-    """One run over the segments [edges[s], edges[s+1]] (s), each in seg_steps[s]
-    equal RK4 steps, with the segment's external torque seg_tau[s] (n,) and pushes
-    switched by seg_push_on[s] (P,). hold != 0: the input is sampled at the start
-    of segments with seg_update[s] and held. The state (relative) and input at a
-    segment's start are recorded when seg_sample[s] (and at the end of the last
-    segment when seg_sample[-1]). Returns (rows written, code (-1 no event, FELL,
-    DIVERGED), event time s); on an event the last row is the crossing state
-    (none if the state became non-finite)."""
+def _closed_loop_run_kernel(x0, geom, gravity, S, Ks, Ds, Kfb, x_eq, u_eq, lim, st, sh, se, upd, first, hold,
+                            fall_limit, diverge_rate, delay, check, fmap, fpar, cap, pushes, pert, rec, out_x,
+                            out_viol):
+    """One run of ``simulate(..., integrator='compiled')``: :func:`_run_schedule` from the
+    RELATIVE state x0 (2n,) with the pushes (P, 6) of :func:`closed_loop_rhs` (switched
+    by ``pert``), the perturbation tables ``pert`` and the records ``rec`` (see
+    :func:`_run_schedule`; the other arguments as :func:`_closed_loop_batch_kernel`'s).
+    Writes the final relative state and the first violation; returns (code, steps
+    taken, event time s or NaN)."""
     n = x0.shape[0] // 2
     nu = Kfb.shape[0]
+    K = st.shape[0]
+    Kh = K if delay > 0.0 else 0
     x = x0.copy()
     xn = np.empty(2 * n)
     u_held = np.zeros(nu)
-    feedback(x, Kfb, x_eq, u_eq, lim, u_held)
-    tau_ext = np.zeros(n)
-    push = pushes.copy()
-    hist = (0.0, np.zeros(1, np.int64), np.zeros(1), np.zeros(1), np.zeros((1, 2 * n)), np.zeros((1, 2 * n)),
-            np.zeros((1, 2 * n)), np.empty(2 * n))
-    args = (geom, gravity, S, Ks, Ds, Kfb, x_eq, u_eq, lim, hold, u_held, tau_ext, push,
+    hist = (delay, np.zeros(1, np.int64), np.empty(Kh + 1), np.empty(Kh + 1), np.empty((Kh + 1, 2 * n)),
+            np.empty((Kh + 1, 2 * n)), np.empty((Kh + 1, 2 * n)), np.empty(2 * n))
+    args = (geom, gravity, S, Ks, Ds, Kfb, x_eq, u_eq, lim, hold, u_held, np.zeros(n), pushes.copy(),
             np.empty((n, 5)), np.empty((n, 3)), np.empty((n, n)), np.empty(n), np.empty(nu), hist)
     work = np.empty((5, 2 * n))
-    th0 = np.empty(n)
-    w0 = np.empty(n)
-    th1 = np.empty(n)
-    w1 = np.empty(n)
-    u_now = np.empty(nu)
-    rows = 0
-    n_seg = edges.shape[0] - 1
-    for s in range(n_seg + 1):
-        if s == n_seg or seg_sample[s]:
-            if s == n_seg and not seg_sample[s]:
-                break
-            if hold != 0 and s < n_seg and seg_update[s]:
-                feedback(x, Kfb, x_eq, u_eq, lim, u_held)
-            out_t[rows] = edges[s]
-            out_x[rows] = x
-            if hold != 0:
-                out_u[rows] = u_held
-            else:
-                out_u[rows] = feedback(x, Kfb, x_eq, u_eq, lim, u_now)
-            rows += 1
-        elif hold != 0 and seg_update[s]:
-            feedback(x, Kfb, x_eq, u_eq, lim, u_held)
-        if s == n_seg:
-            break
-        ta = edges[s]
-        tb = edges[s + 1]
-        for i in range(n):
-            tau_ext[i] = seg_tau[s, i]
-        for p in range(push.shape[0]):
-            push[p, 5] = seg_push_on[s, p]
-        m = seg_steps[s]
-        h = (tb - ta) / m
-        for k in range(m):
-            t = ta + k * h
-            c, frac = _step_and_check(t, x, h, args, n, fall_limit, diverge_rate, work, xn, th0, w0, th1, w1)
-            if c >= 0:
-                if frac < 0.0:  # non-finite: the run ends at the start of the step
-                    return rows, c, t
-                out_t[rows] = t + frac * h
-                out_x[rows] = xn
-                if hold != 0:
-                    out_u[rows] = u_held
-                else:
-                    out_u[rows] = feedback(xn, Kfb, x_eq, u_eq, lim, u_now)
-                return rows + 1, c, t + frac * h
-            x, xn = xn, x
-    return rows, -1, math.nan
+    code, k, event = _run_schedule(x, xn, st, sh, se, upd, first, args, n, fall_limit, diverge_rate, work,
+                                   np.empty(n), np.empty(n), np.empty(n), np.empty(n), check, fmap, fpar, cap,
+                                   np.empty(2 * n), np.empty(nu), np.empty(3), np.empty(4), out_viol, pert, rec)
+    for i in range(2 * n):
+        out_x[i] = x[i]
+    return code, k, event
 
 
 _KERNELS = {}
@@ -438,7 +537,7 @@ _KERNELS = {}
 
 def kernels_for(n):
     """The kernels for chains of n joints: a namespace (``closed_loop_batch``,
-    ``closed_loop_segments``, ``step``), compiled once per n with the joint count a
+    ``closed_loop_run``, ``step``), compiled once per n with the joint count a
     compile-time constant (``NJ``, ``NX`` = 2n in numerics) so the loops of the chain
     dynamics unroll; loaded from numba's cache after the first time."""
     ks = _KERNELS.get(n)
@@ -462,13 +561,18 @@ def kernels_for(n):
     step = comp(_step_and_check, inline="always", _rk4_step_into_nonrt=rk4, _closed_loop_rhs_nonrt=hot.closed_loop_rhs,
                 _absolute=absolute, _crossing_fraction_nonrt=cross)
     check = comp(_check_instant, _floor_wrench_nonrt=hot.floor_wrench_into)
+    load = comp(_load_row)
+    sample = comp(_sample_into, _check_instant=check, _push_torque_into=hot._push_torque_into)
     run = comp(_run_schedule, _step_and_check=step, _check_instant=check, _closed_loop_rhs_nonrt=rhs_call,
-               _feedback_nonrt=hot.feedback, _history_state_nonrt=hot.history_state_into)
+               _feedback_nonrt=hot.feedback, _history_state_nonrt=hot.history_state_into, _load_row=load,
+               _sample_into=sample)
+    no_pert = comp(_no_pert, nrt=True)
+    no_rec = comp(_no_rec, nrt=True)
     ks = types.SimpleNamespace(
         step=step,
         closed_loop_batch=comp(_closed_loop_batch_kernel, nrt=True, parallel=True, _run_schedule=run,
-                               _absolute=absolute),
-        closed_loop_segments=comp(_closed_loop_segments_kernel, nrt=True, _step_and_check=step))
+                               _absolute=absolute, _no_pert=no_pert, _no_rec=no_rec),
+        closed_loop_run=comp(_closed_loop_run_kernel, nrt=True, _run_schedule=run))
     _KERNELS[n] = ks
     return ks
 
@@ -480,14 +584,14 @@ def closed_loop_batch(x0, geom, *args):
     return kernels_for(geom.shape[0]).closed_loop_batch(x0, geom, *args)
 
 
-def closed_loop_segments(x0, geom, *args):
-    """One run over segments: the kernel of :func:`kernels_for` (n = geom.shape[0]);
-    arguments and outputs as :func:`_closed_loop_segments_kernel`."""
-    return kernels_for(geom.shape[0]).closed_loop_segments(x0, geom, *args)
+def closed_loop_run(x0, geom, *args):
+    """One run of ``simulate``'s compiled path: the kernel of :func:`kernels_for`
+    (n = geom.shape[0]); arguments and outputs as :func:`_closed_loop_run_kernel`."""
+    return kernels_for(geom.shape[0]).closed_loop_run(x0, geom, *args)
 
 
 def warm_up():
-    """Compile (or load from the cache) both kernels on tiny problems."""
+    """Compile (or load from the cache) the batch kernel on a tiny problem."""
     geom = _chain.pack_geometry([[1.0, 1.0, 0.1, 0.0, 0.5, 0.0, 0.0, 0.0]])
     g = np.array([0.0, -9.81])
     args = (geom, g, np.ones((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 2)), np.zeros(2),
@@ -497,6 +601,3 @@ def warm_up():
                       1.0, 0.01, 0.05, 1e4, 0.0, True, np.array([-1.0, 0, 0, 0, 1, 0, 1, 0]),
                       np.array([0.8, -0.1, 0.1]), np.full(1, np.inf), np.empty((1, 2)), np.empty(1, np.int8),
                       np.empty(1, np.int64), np.empty(1), np.empty((1, 3)))
-    closed_loop_segments(np.zeros(2), *args, 0, np.array([0.0, 1e-3]), np.ones(1, np.int64),
-                         np.zeros(1, np.bool_), np.zeros((1, 1)), np.zeros((1, 0)), np.zeros((0, 6)),
-                         np.ones(2, np.bool_), 1.0, 1e4, np.empty(2), np.empty((2, 2)), np.empty((2, 1)))

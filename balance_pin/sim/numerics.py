@@ -17,7 +17,7 @@ import numpy as np
 
 __all__ = ["rk4_step", "rk4_step_into", "crossing_fraction", "settling_time", "settled", "hermite_into",
            "history_state_into", "sample_times", "merge_times", "member", "control_instants",
-           "segment_edges", "segment_steps", "rk4_schedule", "EPS_T"]
+           "segment_edges", "segment_steps", "rk4_schedule", "fixed_step_run", "EPS_T"]
 
 #: s: times closer than this are the same instant (sample grid, control instants, switches).
 EPS_T = 1e-12
@@ -256,3 +256,35 @@ def rk4_schedule(edges, dt, delay=0.0, control_times=()):
         first.append(f)
     cat = np.concatenate
     return cat(starts), cat(hs), cat(ends), cat(upd), cat(first)
+
+
+def fixed_step_run(t_final, sample_dt, dt, control_rate=None, delay=0.0, breakpoints=()):
+    """Every time grid of one fixed-step RK4 run: the one definition ``simulate``'s
+    'rk4' and 'compiled' integrators and the batch engine take their steps from.
+
+    Parameters
+    ----------
+    t_final, sample_dt, dt : float
+        Duration, output sampling interval and largest RK4 step, s.
+    control_rate : float or None
+        Hz of the zero-order hold (None: continuous control, no control instants).
+    delay : float
+        Sensorimotor delay τ, s (steps at most τ; segments cut at kτ, k <= 8).
+    breakpoints : sequence of float
+        Perturbation switches, s.
+
+    Returns
+    -------
+    samples : ndarray, shape (S,)
+        :func:`sample_times`, s.
+    control_times : ndarray, shape (C,)
+        :func:`control_instants` (empty without a hold), s.
+    edges : ndarray, shape (E,)
+        :func:`segment_edges` (cut at the samples too), s.
+    schedule : tuple
+        :func:`rk4_schedule` of the edges: (start, h, end, update, segment_start).
+    """
+    samples = sample_times(t_final, sample_dt)
+    ct = np.empty(0) if control_rate is None else control_instants(t_final, control_rate)
+    edges = segment_edges(t_final, samples, ct, breakpoints, delay)
+    return samples, ct, edges, rk4_schedule(edges, dt, delay, ct)

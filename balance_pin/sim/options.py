@@ -28,7 +28,7 @@ __all__ = ["SimOptions", "RULES", "INTEGRATORS", "CONTROL_MODES", "ADAPTIVE_METH
            "DEFAULT_SAMPLE_DT", "DEPRECATED_NAMES", "FIELDS", "check_torque_limit", "resolve_options",
            "body_options"]
 
-INTEGRATORS = ("adaptive", "rk4")
+INTEGRATORS = ("adaptive", "rk4", "compiled")
 CONTROL_MODES = ("continuous", "zoh")
 #: ``solve_ivp`` methods allowed for the adaptive integrator.
 ADAPTIVE_METHODS = ("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA")
@@ -84,12 +84,15 @@ class SimOptions:
     ----------
     t_final : float
         Duration, s.
-    integrator : {'adaptive', 'rk4'}
-        ``scipy.integrate.solve_ivp`` (``method``, ``rtol``, ``atol``) or fixed-step RK4 (``dt``).
+    integrator : {'adaptive', 'rk4', 'compiled'}
+        ``scipy.integrate.solve_ivp`` (``method``, ``rtol``, ``atol``), fixed-step RK4
+        (``dt``) in Python on Pinocchio's dynamics, or the same RK4 steps compiled (numba,
+        the batch engine's kernel on the planar chain read from Pinocchio; linear state
+        feedback only, see :mod:`balance_pin.sim.fastpath`).
     method : str
         ``solve_ivp`` method (:data:`ADAPTIVE_METHODS`), adaptive only.
     dt : float
-        RK4 step, s.
+        RK4 step, s ('rk4' and 'compiled').
     rtol, atol : float
         Adaptive tolerances (state in rad, rad/s).
     sample_dt : float or None

@@ -70,6 +70,7 @@ from ..dynamics.forces import FloorForces, feasibility, floor_forces
 from ..dynamics.linearize import linearize
 from ..errors import BalancePinError, ParameterError, ShapeError, check_model
 from .feedback import LinearFeedback
+from . import numerics
 from .numerics import crossing_fraction, rk4_step, settling_time
 from .options import ADAPTIVE_METHODS, CONTROL_MODES, INTEGRATORS, SimOptions, resolve_options
 from .perturbations import Disturbances, check_vector
@@ -163,28 +164,11 @@ class _History:
         return np.asarray(self.pieces[i](s), float)
 
 
-def _merge_times(*groups):
-    ts = np.sort(np.concatenate([np.asarray(g, float).ravel() for g in groups]))
-    if ts.size == 0:
-        return ts
-    keep = np.concatenate([[True], np.diff(ts) > _EPS_T])
-    return ts[keep]
-
-
 def _contains(sorted_ts, t):
     if sorted_ts.size == 0:
         return False
     i = np.searchsorted(sorted_ts, t - _EPS_T)
     return i < sorted_ts.size and abs(sorted_ts[i] - t) <= _EPS_T
-
-
-def _sample_times(t_final, sample_dt):
-    n = int(math.floor(t_final / sample_dt + 1e-9))
-    ts = np.arange(n + 1) * sample_dt
-    if t_final - ts[-1] > _EPS_T:
-        ts = np.append(ts, t_final)
-    ts[-1] = min(ts[-1], t_final)
-    return ts
 
 
 def _has_update(controller):
@@ -220,21 +204,14 @@ class _Run:
         self.delay = opts.delay
         self.history = _History(x0) if self.delay > 0 else None
 
-        t_final = opts.t_final
-        self.samples = _sample_times(t_final, opts.sampling_interval())
-        self.control_times = (np.arange(int(math.floor(t_final * opts.control_rate + 1e-9)) + 1)
-                              / opts.control_rate if self.zoh else np.empty(0))
-        inner = [p for p in dist.breakpoints if _EPS_T < p < t_final - _EPS_T]
-        if self.delay > 0:
-            # the delayed feedback makes x^(k+1) jump at t = kτ (method of steps); the
-            # solver restarts there up to DOP853's order
-            inner += [k * self.delay for k in range(1, 9) if _EPS_T < k * self.delay < t_final - _EPS_T]
-        ct = self.control_times
-        cuts = [inner, ct[(ct > _EPS_T) & (ct < t_final - _EPS_T)]]
-        if opts.integrator == "rk4":
-            s = self.samples
-            cuts.append(s[(s > _EPS_T) & (s < t_final - _EPS_T)])
-        self.edges = _merge_times([0.0, t_final], *cuts)
+        rate = opts.control_rate if self.zoh else None
+        # the time grids of numerics.fixed_step_run, the one definition of the fixed-step
+        # schedule (the compiled path and the batch engine take the same steps)
+        self.samples, self.control_times, edges, self.schedule = numerics.fixed_step_run(
+            opts.t_final, opts.sampling_interval(), opts.dt, rate, self.delay, dist.breakpoints)
+        # the adaptive solver restarts at the switches and control instants, not at the samples
+        self.edges = edges if opts.integrator != "adaptive" else numerics.segment_edges(
+            opts.t_final, self.samples, self.control_times, dist.breakpoints, self.delay, sample_cuts=False)
 
         self.accept(0.0, x0)
         self.u_hold = self.control(0.0, x0)
@@ -334,7 +311,7 @@ class _Run:
     def _segment_adaptive(self, ta, tb, x, in_seg):
         """Integrate [ta, tb] from x; the state at tb, or (outcome, event_time, message)."""
         opts = self.opts
-        t_eval = _merge_times(in_seg, [tb])
+        t_eval = numerics.merge_times(in_seg, [tb])
         n_rec = len(self.t)
         if not np.all(np.isfinite(self.rhs(ta, x))):
             return G.DIVERGED, float(ta), f"non-finite dynamics at t = {ta:g} s"
@@ -401,42 +378,45 @@ class _Run:
 
     # -- fixed-step RK4 -----------------------------------------------------------------------
     def run_rk4(self):
+        """The fixed-step run over :func:`numerics.rk4_schedule`'s steps (``self.schedule``)."""
         n = self.n
         fall, rate = self.opts.fall_limit, self.opts.diverge_rate
+        st, sh, se, upd, first = self.schedule
+        seg_end = self.edges[1:][np.cumsum(first) - 1]
+        is_sample = numerics.member(self.samples, st)
         x = self.x0.copy()
-        for ta, tb in zip(self.edges[:-1], self.edges[1:]):
-            self.t_mid = 0.5 * (ta + tb)
-            if self.zoh and _contains(self.control_times, ta):
-                self.hold(ta, x)
-            if _contains(self.samples, ta):
-                self.record(ta, x)
-            h_max = self.opts.dt if self.delay <= 0 else min(self.opts.dt, self.delay)
-            steps = max(1, int(math.ceil((tb - ta) / h_max - 1e-9)))
-            h = (tb - ta) / steps
-            f_old = self.rhs(ta, x) if self.history is not None else None
-            for k in range(steps):
-                t = ta + k * h
-                x_new = rk4_step(self._f, t, x, h, None)
-                if self.history is not None and np.all(np.isfinite(x_new)):
-                    f_new = self.rhs(t + h, x_new)
-                    self.history.add_hermite(t, x, f_old, t + h, x_new, f_new)
-                    f_old = f_new
-                if not np.all(np.isfinite(x_new)):
-                    when = self.nonfinite_t if self.nonfinite_t is not None else t
-                    return G.DIVERGED, float(when), f"non-finite dynamics at t = {when:g} s"
-                f_angle, i_angle = crossing_fraction(x[:n], x_new[:n], fall)
-                f_rate, i_rate = crossing_fraction(x[n:], x_new[n:], rate)
-                if min(f_angle, f_rate) <= 1.0:
-                    frac, i = (f_angle, i_angle) if f_angle <= f_rate else (f_rate, n + i_rate)
-                    te = t + frac * h
-                    self.grid(te, x + frac * (x_new - x))
-                    self.record(te, x + frac * (x_new - x))
-                    return self.stop_outcome(i), float(te), self.stop_message(i, te)
-                x = x_new
-                t_new = tb if k == steps - 1 else ta + (k + 1) * h
-                self.grid(t_new, x)
-                if not self.zoh:
-                    self.accept(t_new, x)
+        f_old = None
+        for k in range(st.size):
+            t, h = float(st[k]), float(sh[k])
+            if first[k]:  # a segment [t, seg_end[k]] starts: perturbations, control, samples
+                self.t_mid = 0.5 * (t + seg_end[k])
+                if self.zoh and upd[k]:
+                    self.hold(t, x)
+                if is_sample[k]:
+                    self.record(t, x)
+                if self.history is not None:
+                    f_old = self.rhs(t, x)
+            x_new = rk4_step(self._f, t, x, h, None)
+            t_new = float(se[k])  # the node's time (the segment's end exactly for its last step)
+            if self.history is not None and np.all(np.isfinite(x_new)):
+                f_new = self.rhs(t + h, x_new)
+                self.history.add_hermite(t, x, f_old, t + h, x_new, f_new)
+                f_old = f_new
+            if not np.all(np.isfinite(x_new)):
+                when = self.nonfinite_t if self.nonfinite_t is not None else t
+                return G.DIVERGED, float(when), f"non-finite dynamics at t = {when:g} s"
+            f_angle, i_angle = crossing_fraction(x[:n], x_new[:n], fall)
+            f_rate, i_rate = crossing_fraction(x[n:], x_new[n:], rate)
+            if min(f_angle, f_rate) <= 1.0:
+                frac, i = (f_angle, i_angle) if f_angle <= f_rate else (f_rate, n + i_rate)
+                te = t + frac * h
+                self.grid(te, x + frac * (x_new - x))
+                self.record(te, x + frac * (x_new - x))
+                return self.stop_outcome(i), float(te), self.stop_message(i, te)
+            x = x_new
+            self.grid(t_new, x)
+            if not self.zoh:
+                self.accept(t_new, x)
         if _contains(self.samples, self.edges[-1]):
             self.record(self.edges[-1], x)
         return None, None, "reached t_final"
@@ -538,10 +518,15 @@ def simulate(model, controller=None, x0=None, t_final=None, *, options=None, tor
         reset()
     dist = Disturbances(model, torque_pulses, pushes)
     with np.errstate(all="ignore"):
-        run = _Run(model, controller, opts, dist, x0)
-        outcome, event_time, message = (run.run_adaptive() if opts.integrator == "adaptive"
-                                        else run.run_rk4())
-        result = _assemble(model, run, outcome, event_time, message)
+        if opts.integrator == "compiled":  # the batch engine's kernel (raises if not eligible)
+            from .fastpath import run_compiled
+
+            result = _assemble_compiled(model, opts, run_compiled(model, controller, x0, opts, dist))
+        else:
+            run = _Run(model, controller, opts, dist, x0)
+            outcome, event_time, message = (run.run_adaptive() if opts.integrator == "adaptive"
+                                            else run.run_rk4())
+            result = _assemble(model, run, outcome, event_time, message)
     result.options = {
         **opts.to_dict(), "x0": x0.tolist(), "controller": controller_name,
         "model": model.name, "model_options": model.options(), **dist.describe(),
@@ -575,7 +560,8 @@ def _floor(model, plant, t, x, u, n):
 
 
 def _assemble(model, run, outcome, event_time, message):
-    """The result of a finished run: floor forces, centre of mass, outcome, peaks.
+    """The result of a finished Python run ('adaptive', 'rk4'): floor forces, centre of
+    mass, outcome, peaks.
 
     Every summary figure (outcome, settling time, peaks, feasibility) is read from the
     integrator's own instants (:attr:`SimulationResult.steps`), never from the samples.
@@ -600,7 +586,36 @@ def _assemble(model, run, outcome, event_time, message):
     feas = feasibility(gfloor, mu=opts.mu, stance_width=opts.stance_width, model=model, t=gt,
                        base_of_support=bos, u=gu, torque_limit=limits)
     steps = StepTrace(t=gt, x=gx, u=gu, ddtheta=gdd, grf=gfloor.force, ankle_moment=gfloor.moment, cop=gfloor.cop)
+    samples = dict(t=t, x=x, q=q, v=v, ddtheta=ddtheta, u=u, tau_dist=tau_d, grf=floor.force,
+                   ankle_moment=floor.moment, com=com, cop=floor.cop, feasible_samples=feas_samples.feasible)
+    return _result(model, opts, plant.linear, samples, steps, feas, outcome, event_time, message)
 
+
+def _assemble_compiled(model, opts, rec):
+    """The result of a compiled run (:func:`balance_pin.sim.fastpath.run_compiled`): the
+    kernel recorded every instant's input, acceleration, floor wrench and margins; the
+    verdict is :func:`~balance_pin.dynamics.forces.feasibility` on those margins."""
+    n = model.pin_model.nv
+    limits = torque_capacity(model, opts)
+    bos = None if opts.stance_width is not None else model.spec.base_of_support
+    kw = dict(mu=opts.mu, stance_width=opts.stance_width, model=model, base_of_support=bos, torque_limit=limits)
+    gfloor = FloorForces(rec.grf, rec.ankle_moment, rec.cop)
+    feas = feasibility(gfloor, t=rec.t, u=rec.u, margins=rec.margins, **kw)
+    steps = StepTrace(t=rec.t, x=rec.x, u=rec.u, ddtheta=rec.ddtheta, grf=rec.grf, ankle_moment=rec.ankle_moment,
+                      cop=rec.cop)
+    Pinv = coords.state_transform(n)[1]
+    x_rel = rec.s_x @ Pinv.T
+    samples = dict(t=rec.s_t, x=rec.s_x, q=x_rel[:, :n], v=x_rel[:, n:], ddtheta=rec.s_ddtheta, u=rec.s_u,
+                   tau_dist=rec.s_tau_dist, grf=rec.s_grf, ankle_moment=rec.s_ankle_moment, com=rec.s_com,
+                   cop=rec.s_cop, feasible_samples=np.all(rec.s_margins >= 0.0, axis=1))
+    return _result(model, opts, False, samples, steps, feas, rec.outcome, rec.event_time, rec.message)
+
+
+def _result(model, opts, linear, samples, steps, feas, outcome, event_time, message):
+    """Outcome, settling time and peaks from the integrator's instants ``steps``; the
+    :class:`SimulationResult` of every integrator."""
+    n = model.pin_model.nv
+    gt, gx, gu = steps.t, steps.x, steps.u
     settling = None
     if outcome is None:
         t_settle = settling_time(gt, gx[:, :n], opts.settle_angle)
@@ -619,14 +634,11 @@ def _assemble(model, run, outcome, event_time, message):
     peaks = {name: peak(gx[:, i]) for i, name in enumerate(names)}
     peaks.update({
         "u": [peak(gu[:, i]) for i in range(gu.shape[1])],
-        G.GRF_X: peak(gfloor.force[:, 0]), G.GRF_Z: peak(gfloor.force[:, 1]),
-        G.GRF_Z_MIN: float(np.nanmin(gfloor.force[:, 1])) if gt.size else float("nan"),
-        G.ANKLE_MOMENT: peak(gfloor.moment),
+        G.GRF_X: peak(steps.grf[:, 0]), G.GRF_Z: peak(steps.grf[:, 1]),
+        G.GRF_Z_MIN: float(np.nanmin(steps.grf[:, 1])) if gt.size else float("nan"),
+        G.ANKLE_MOMENT: peak(steps.ankle_moment),
     })
     return SimulationResult(
-        t=t, x=x, q=q, v=v, ddtheta=ddtheta, u=u, tau_dist=tau_d, grf=floor.force,
-        ankle_moment=floor.moment, com=com, cop=floor.cop, feasibility=feas, outcome=outcome,
-        event_time=event_time, settling_time=settling, peaks=peaks, control_mode=opts.control_mode,
-        control_rate=opts.control_rate, integrator=opts.integrator, linear=plant.linear,
-        model_name=model.name, message=message, steps=steps, feasible_samples=feas_samples.feasible,
-        delay=opts.delay)
+        **samples, feasibility=feas, outcome=outcome, event_time=event_time, settling_time=settling, peaks=peaks,
+        control_mode=opts.control_mode, control_rate=opts.control_rate, integrator=opts.integrator,
+        linear=linear, model_name=model.name, message=message, steps=steps, delay=opts.delay)
