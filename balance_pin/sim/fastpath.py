@@ -62,6 +62,8 @@ class CompiledRun:
         (M,) m (NaN without contact), (M, 4) (:data:`balance_pin.glossary.CONSTRAINTS`).
     s_t, s_x, s_u, s_ddtheta, s_grf, s_ankle_moment, s_cop, s_margins : ndarray
         The same at the output samples (plus the crossing if it fell).
+    s_q, s_v : ndarray, shape (S, n)
+        RELATIVE joint angles (rad) and rates (rad/s) at the samples.
     s_tau_dist : ndarray, shape (S, n)
         External joint torques at the samples, RELATIVE coordinates, N·m.
     s_com : ndarray, shape (S, 2)
@@ -91,6 +93,8 @@ class CompiledRun:
     s_ankle_moment: np.ndarray
     s_cop: np.ndarray
     s_margins: np.ndarray
+    s_q: np.ndarray
+    s_v: np.ndarray
     s_tau_dist: np.ndarray
     s_com: np.ndarray
     outcome: str | None
@@ -280,11 +284,11 @@ def run_compiled(model, controller, x0, options, dist):
         options.diverge_rate, options.delay, True, body.fmap, fpar, cap, pushes, pert, rec, out_x, viol)
     nt, ns = int(counts[0]), int(counts[1])
 
-    def absolute(b, m):
+    def absolute(b, m):  # views of the kernel's buffers, converted to absolute angles
         t, x, u, a, w, marg = (arr[:m] for arr in b)
-        force = w[:, :2].copy()
-        return (t.copy(), x @ body.Pn.T, u.copy(), a @ body.T.T, force, w[:, 2].copy(),
-                center_of_pressure(force, w[:, 2], height=body.height), marg.copy())
+        force, moment = w[:, :2], w[:, 2]
+        return (t, x @ body.Pn.T, u, a @ body.T.T, force, moment,
+                center_of_pressure(force, moment, height=body.height), marg)
 
     A, B = body.com_map
     outcome, event_time, message = None, None, "reached t_final"
@@ -303,5 +307,6 @@ def run_compiled(model, controller, x0, options, dist):
             outcome = G.DIVERGED
             message = f"non-finite dynamics at t = {event_time:g} s"
     s = absolute(sm, ns)
-    return CompiledRun(*trace, *s, s_tau_dist=sm_td[:ns].copy(), s_com=sm_com[:ns] @ A.T + B,
+    return CompiledRun(*trace, *s, s_q=sm[1][:ns, :n], s_v=sm[1][:ns, n:], s_tau_dist=sm_td[:ns],
+                       s_com=sm_com[:ns] @ A.T + B,
                        outcome=outcome, event_time=event_time, message=message, violation=viol.copy())

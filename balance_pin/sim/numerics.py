@@ -238,24 +238,21 @@ def rk4_schedule(edges, dt, delay=0.0, control_times=()):
     segment_start : ndarray of bool, shape (K,)
         The step is the first of its segment.
     """
-    starts, hs, ends, upd, first = [], [], [], [], []
-    ct = np.asarray(control_times, float)
-    for ta, tb in zip(edges[:-1], edges[1:]):
-        steps, h = segment_steps(ta, tb, dt, delay)
-        j = np.arange(steps)
-        starts.append(ta + j * h)
-        hs.append(np.full(steps, h))
-        e = ta + (j + 1) * h
-        e[-1] = tb
-        ends.append(e)
-        u = np.zeros(steps, bool)
-        u[0] = bool(member(ct, [ta])[0])
-        upd.append(u)
-        f = np.zeros(steps, bool)
-        f[0] = True
-        first.append(f)
-    cat = np.concatenate
-    return cat(starts), cat(hs), cat(ends), cat(upd), cat(first)
+    edges = np.asarray(edges, float)
+    ta, tb = edges[:-1], edges[1:]
+    h_max = dt if delay <= 0 else min(dt, delay)
+    # segment_steps, vectorized (the same IEEE operations, so the same times to the bit)
+    steps = np.maximum(1, np.ceil((tb - ta) / h_max - 1e-9).astype(np.int64))
+    h = (tb - ta) / steps
+    seg = np.repeat(np.arange(ta.size), steps)
+    j = np.arange(seg.size) - np.repeat(np.cumsum(steps) - steps, steps)  # step index in its segment
+    start = ta[seg] + j * h[seg]
+    end = ta[seg] + (j + 1) * h[seg]
+    last = j == steps[seg] - 1
+    end[last] = tb[seg[last]]
+    first = j == 0
+    upd = first & member(np.asarray(control_times, float), ta)[seg]
+    return start, h[seg], end, upd, first
 
 
 def fixed_step_run(t_final, sample_dt, dt, control_rate=None, delay=0.0, breakpoints=()):

@@ -595,7 +595,6 @@ def _assemble_compiled(model, opts, rec):
     """The result of a compiled run (:func:`balance_pin.sim.fastpath.run_compiled`): the
     kernel recorded every instant's input, acceleration, floor wrench and margins; the
     verdict is :func:`~balance_pin.dynamics.forces.feasibility` on those margins."""
-    n = model.pin_model.nv
     limits = torque_capacity(model, opts)
     bos = None if opts.stance_width is not None else model.spec.base_of_support
     kw = dict(mu=opts.mu, stance_width=opts.stance_width, model=model, base_of_support=bos, torque_limit=limits)
@@ -603,9 +602,7 @@ def _assemble_compiled(model, opts, rec):
     feas = feasibility(gfloor, t=rec.t, u=rec.u, margins=rec.margins, **kw)
     steps = StepTrace(t=rec.t, x=rec.x, u=rec.u, ddtheta=rec.ddtheta, grf=rec.grf, ankle_moment=rec.ankle_moment,
                       cop=rec.cop)
-    Pinv = coords.state_transform(n)[1]
-    x_rel = rec.s_x @ Pinv.T
-    samples = dict(t=rec.s_t, x=rec.s_x, q=x_rel[:, :n], v=x_rel[:, n:], ddtheta=rec.s_ddtheta, u=rec.s_u,
+    samples = dict(t=rec.s_t, x=rec.s_x, q=rec.s_q, v=rec.s_v, ddtheta=rec.s_ddtheta, u=rec.s_u,
                    tau_dist=rec.s_tau_dist, grf=rec.s_grf, ankle_moment=rec.s_ankle_moment, com=rec.s_com,
                    cop=rec.s_cop, feasible_samples=np.all(rec.s_margins >= 0.0, axis=1))
     return _result(model, opts, False, samples, steps, feas, rec.outcome, rec.event_time, rec.message)
@@ -635,7 +632,8 @@ def _result(model, opts, linear, samples, steps, feas, outcome, event_time, mess
     peaks.update({
         "u": [peak(gu[:, i]) for i in range(gu.shape[1])],
         G.GRF_X: peak(steps.grf[:, 0]), G.GRF_Z: peak(steps.grf[:, 1]),
-        G.GRF_Z_MIN: float(np.nanmin(steps.grf[:, 1])) if gt.size else float("nan"),
+        G.GRF_Z_MIN: float(np.nanmin(steps.grf[:, 1])) if gt.size and np.any(np.isfinite(steps.grf[:, 1]))
+        else float("nan"),
         G.ANKLE_MOMENT: peak(steps.ankle_moment),
     })
     return SimulationResult(
