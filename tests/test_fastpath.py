@@ -177,3 +177,36 @@ def test_eligibility_and_cached_dynamics(case2):
     assert eligible(model, ctrl, SimOptions()) == (True, "")
     assert eligible(model, None, SimOptions()) == (True, "")
     assert dynamics_for(model) is dynamics_for(model) and dynamics_for(model).fast  # read once per model
+
+
+def _cli(argv, capsys):
+    from balance_pin.cli import main
+
+    try:
+        code = main(argv)
+    except SystemExit as exc:
+        code = exc.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_cli_integrator_compiled(case2, capsys):
+    """``--integrator compiled --dt`` gives the library's compiled run (JSON), equal to
+    the rk4 one's figures to 1e-10 rad; an ineligible controller is one line, exit 2."""
+    import json
+
+    base = ["simulate", "--model", "thesis-case2", "--t-final", "1", "--theta1", "0.05", "--json", "--dt", "0.002"]
+    code, out, err = _cli(base + ["--integrator", "compiled"], capsys)
+    assert code == 0 and err == ""
+    got = json.loads(out)
+    code, out, _ = _cli(base + ["--integrator", "rk4"], capsys)
+    ref = json.loads(out)
+    assert got["outcome"] == ref["outcome"] and got["feasible_recovery"] == ref["feasible_recovery"]
+    assert got["first_violation"] == ref["first_violation"] or (
+        got["first_violation"]["constraint"] == ref["first_violation"]["constraint"]
+        and abs(got["first_violation"]["time_s"] - ref["first_violation"]["time_s"]) <= T_TOL)
+    assert abs(got["peaks"]["theta2"] - ref["peaks"]["theta2"]) <= X_TOL
+    code, out, err = _cli(["simulate", "--model", "thesis-case2", "--controller", "energy-lqr",
+                           "--integrator", "compiled", "--t-final", "0.1"], capsys)
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert "not a linear state feedback" in err and "integrator='rk4'" in err

@@ -13,10 +13,10 @@ same grid points (stratified by the map's outcome, then extrapolated to all
 (c) the library's own ``simulate(..., integrator='rk4')`` per point (what a basin
     map of a non-linear controller costs per point).
 
-And one 10-s run (thesis-case2, LQR, x0 = (0.1, 0, 0, 0)): ``simulate``'s adaptive
-default (DOP853, rtol 1e-9, atol 1e-11) against the compiled fast path
-(:func:`balance_pin.sim.fastpath.simulate_fast`), ms per run, their ratio, and the
-largest angle difference on the sample grid.
+And one 10-s run (thesis-case2, LQR, x0 = (0.1, 0, 0, 0)) of ``simulate`` with each
+integrator: the adaptive default (DOP853, rtol 1e-9, atol 1e-11), the Python 'rk4' and
+the 'compiled' path (:mod:`balance_pin.sim.fastpath`, the same RK4 steps), ms per run
+(warm, median), their ratios, and the largest angle differences on the sample grid.
 
 Every figure and every ratio is printed; no timed test depends on it.
 
@@ -42,9 +42,6 @@ from balance_pin.sim import batch
 from balance_pin.studies.basin import basin_map
 from balance_pin.control import make_controller
 from balance_pin.sim.simulate import simulate
-from balance_pin.sim.batch import BatchDynamics
-from balance_pin.sim.fastpath import simulate_fast
-from balance_pin.sim.options import SimOptions
 
 T_FINAL, DT, FALL = 5.0, 1e-3, math.pi / 2
 
@@ -113,36 +110,42 @@ def timed_sample(fn, points, expected):
 
 
 def single_run(model, ctrl, repeats=5, x0=(0.1, 0.0, 0.0, 0.0), t_final=10.0):
-    """ms per 10-s run: adaptive ``simulate`` vs the compiled fast path (after compilation)."""
-    dyn = BatchDynamics(model)
-    opts = SimOptions(t_final=t_final)
+    """ms per 10-s run of ``simulate`` (the whole result: samples, floor forces, feasibility
+    on every integrator instant) with integrator='adaptive' (DOP853 1e-9/1e-11), 'rk4' and
+    'compiled' (dt 1 ms), warm (after a first compiled call), median of ``repeats``
+    (interleaved, so load changes hit all three alike); their ratios and the largest
+    angle differences on the sample grid."""
+    kw = dict(x0=x0, t_final=t_final)
     t0 = time.perf_counter()
-    simulate_fast(model, ctrl, x0, opts, dynamics=dyn)
+    simulate(model, ctrl, integrator="compiled", **kw)
     first = time.perf_counter() - t0
-    adaptive, fast = [], []
+    times = {"adaptive": [], "rk4": [], "compiled": []}
+    runs = {}
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        ref = simulate(model, ctrl, x0=x0, t_final=t_final)
-        adaptive.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        run = simulate_fast(model, ctrl, x0, opts, dynamics=dyn)
-        fast.append(time.perf_counter() - t0)
-    a, f = min(adaptive), min(fast)
-    err = float(np.max(np.abs(ref.x[:, :2] - run.x[:, :2])))
-    coarse = []  # the same at twice the step (error ~16x larger)
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        run2 = simulate_fast(model, ctrl, x0, opts, dynamics=dyn, dt=2 * run.dt)
-        coarse.append(time.perf_counter() - t0)
-    f2, err2 = min(coarse), float(np.max(np.abs(ref.x[:, :2] - run2.x[:, :2])))
-    print(f"\none {t_final:g}-s run (thesis-case2, LQR, x0 = {x0}), best of {repeats}:")
-    print(f"  simulate adaptive (DOP853 1e-9/1e-11, incl. floor forces): {1e3 * a:8.2f} ms/run")
-    print(f"  fast path (compiled RK4, dt {run.dt:g} s, trajectory only):  {1e3 * f:8.2f} ms/run "
-          f"(first call incl. load/compile {first:.2f} s); target <= 5 ms")
-    print(f"  ratio adaptive / fast: {a / f:.1f} x; max |Δθ| on the sample grid {err:.2e} rad (target <= 1e-8)")
-    print(f"  fast path at dt {run2.dt:g} s: {1e3 * f2:.2f} ms/run, ratio {a / f2:.1f} x, max |Δθ| {err2:.2e} rad")
-    return {"adaptive_ms": 1e3 * a, "fast_ms": 1e3 * f, "ratio": a / f, "max_angle_diff_rad": err,
-            "fast_first_call_s": first, "fast_2dt_ms": 1e3 * f2, "max_angle_diff_2dt_rad": err2}
+        for name in times:
+            t0 = time.perf_counter()
+            runs[name] = simulate(model, ctrl, integrator=name, **kw)
+            times[name].append(time.perf_counter() - t0)
+    med = {k: statistics.median(v) for k, v in times.items()}
+    ref, rk4, comp = runs["adaptive"], runs["rk4"], runs["compiled"]
+    err = float(np.max(np.abs(ref.x[:, :2] - comp.x[:, :2])))
+    err_rk4 = float(np.max(np.abs(rk4.x - comp.x)))
+    load = os.getloadavg()[0]
+    print(f"\none {t_final:g}-s run of simulate (thesis-case2, LQR, x0 = {x0}), median of {repeats} "
+          f"(load average {load:.1f} on {os.cpu_count()} CPUs):")
+    print(f"  adaptive (DOP853 1e-9/1e-11):   {1e3 * med['adaptive']:8.2f} ms/run")
+    print(f"  rk4 (Python, dt 1 ms):          {1e3 * med['rk4']:8.2f} ms/run")
+    print(f"  compiled (numba, dt 1 ms):      {1e3 * med['compiled']:8.2f} ms/run (best "
+          f"{1e3 * min(times['compiled']):.2f}; first call incl. load/compile {first:.2f} s); target <= 5 ms")
+    print(f"  ratios: adaptive / compiled {med['adaptive'] / med['compiled']:.1f} x, "
+          f"rk4 / compiled {med['rk4'] / med['compiled']:.1f} x")
+    print(f"  max |Δθ| compiled vs adaptive on the sample grid {err:.2e} rad (target <= 1e-8); "
+          f"compiled vs rk4 (same steps) {err_rk4:.2e}")
+    return {"adaptive_ms": 1e3 * med["adaptive"], "rk4_ms": 1e3 * med["rk4"], "compiled_ms": 1e3 * med["compiled"],
+            "compiled_best_ms": 1e3 * min(times["compiled"]), "ratio_adaptive": med["adaptive"] / med["compiled"],
+            "ratio_rk4": med["rk4"] / med["compiled"], "max_angle_diff_adaptive_rad": err,
+            "max_state_diff_rk4": err_rk4, "compiled_first_call_s": first, "load_average": load,
+            "repeats": repeats}
 
 
 def main(argv=None):
@@ -153,6 +156,7 @@ def main(argv=None):
     ap.add_argument("--simulate-samples", type=int, default=8, help="sampled runs per class for (c)")
     ap.add_argument("--repeats", type=int, default=3, help="timed repeats of the batch map")
     ap.add_argument("--single-only", action="store_true", help="only the one-run comparison")
+    ap.add_argument("--single-repeats", type=int, default=11, help="timed repeats of the one-run comparison")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
 
@@ -166,7 +170,7 @@ def main(argv=None):
           f"numba {numba.__version__} ({numba.config.NUMBA_NUM_THREADS} threads), pin {pin.__version__}")
     print(f"map: thesis-case2, LQR K = {np.round(K[0], 1).tolist()}, {args.grid} x {args.grid} = {n_runs} runs, "
           f"(θ1, θ2) in [-{args.range}, {args.range}] rad, {T_FINAL:g} s, RK4 dt = {DT:g} s, continuous feedback")
-    single = single_run(model, ctrl, args.repeats)
+    single = single_run(model, ctrl, args.single_repeats)
     if args.single_only:
         if args.json:
             print(json.dumps({"single_run": single}, indent=2))

@@ -36,7 +36,7 @@ import pinocchio as pin
 
 from .. import glossary as G
 from ..dynamics import coordinates as coords
-from ..dynamics.forces import FloorForces, ankle_height, center_of_pressure
+from ..dynamics.forces import ankle_height, center_of_pressure
 from ..errors import ParameterError, ShapeError
 from . import chain as ch
 from . import numerics

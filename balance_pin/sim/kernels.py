@@ -448,12 +448,15 @@ def _no_pert(n):
 
 
 def _no_rec(n, nu):
-    """The records of a run that records nothing (see :func:`_run_schedule`)."""
+    """The records of a run that records nothing (see :func:`_run_schedule`). The flag is
+    a computed False, not the constant: a literal would type the tuple differently from
+    the records ``simulate`` passes, and the step loop would be compiled twice."""
+    off = n < 0
     tr = (np.zeros(0), np.zeros((0, 2 * n)), np.zeros((0, nu)), np.zeros((0, n)), np.zeros((0, 3)),
           np.zeros((0, 4)))
     sm = (np.zeros(0), np.zeros((0, 2 * n)), np.zeros((0, nu)), np.zeros((0, n)), np.zeros((0, 3)),
           np.zeros((0, 4)))
-    return (False, np.zeros(1, np.bool_), tr, sm, np.zeros((0, n)), np.zeros((0, 2)), np.zeros(2, np.int64))
+    return (off, np.zeros(1, np.bool_), tr, sm, np.zeros((0, n)), np.zeros((0, 2)), np.zeros(2, np.int64))
 
 
 def _closed_loop_batch_kernel(x0, geom, gravity, S, Ks, Ds, Kfb, x_eq, u_eq, lim, st, sh, se, upd, first, hold,

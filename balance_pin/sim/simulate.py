@@ -48,6 +48,11 @@ nodes); x(t) = x0 for t < 0. Steps are at most τ so the delayed state is always
 and the adaptive solver restarts at t = kτ (k ≤ 8), where the delayed feedback puts
 jumps in the derivatives. Exact, not a Padé approximation.
 
+Integrators (``SimOptions.integrator``): 'adaptive' (``solve_ivp``'s solvers, the
+reference), 'rk4' (fixed step ``dt`` in Python on ``pin.aba``) and 'compiled' (the same
+RK4 steps in the batch engine's numba kernel, :mod:`balance_pin.sim.fastpath`; linear
+state feedback only).
+
 The controller contract (see :class:`balance_pin.control.base.Controller`): the
 simulator evaluates ``u = controller(t, x)`` at integrator stages (a pure
 evaluation), calls ``controller.update(t, x)`` only at accepted steps (continuous
@@ -479,11 +484,25 @@ def simulate(model, controller=None, x0=None, t_final=None, *, options=None, tor
         the model and the perturbations (:meth:`SimulationResult.sim_options`
         rebuilds the SimOptions).
 
+    Raises
+    ------
+    ParameterError
+        A value outside its range (the message names it and the range), or
+        ``integrator='compiled'`` for a case it does not cover (the message says why
+        and which integrators do).
+
     Notes
     -----
     RK4 steps are at most ``dt`` and shortened so every sample time, control
-    instant and perturbation switch is a step boundary; the adaptive solver
-    restarts at each control instant and switch. The recorded u is the input
+    instant and perturbation switch is a step boundary
+    (:func:`balance_pin.sim.numerics.fixed_step_run`); the adaptive solver
+    restarts at each control instant and switch. ``integrator='compiled'`` takes
+    the same steps in the batch engine's compiled kernel on the planar chain read
+    from Pinocchio (:mod:`balance_pin.sim.fastpath`): the same result as 'rk4' to
+    round-off, for linear state feedback (``lqr``, ``none``: a controller with
+    ``linear_feedback()``) on a chain with linear passive elements, with or
+    without saturation, zero-order hold, delay, pulses and pushes; anything else
+    ('linear', exponential springs, a nonlinear controller) raises. The recorded u is the input
     applied, taken while the run goes: in 'continuous' mode the controller's
     output at each sample (with the internal state in effect over that step; at a
     step boundary, the state after ``update``), in 'zoh' mode the held value.
