@@ -192,7 +192,7 @@ def _cli(argv, capsys):
 
 def test_cli_integrator_compiled(case2, capsys):
     """``--integrator compiled --dt`` gives the library's compiled run (JSON), equal to
-    the rk4 one's figures to 1e-10 rad; an ineligible controller is one line, exit 2."""
+    the rk4 one's figures to 1e-10 rad; an ineligible case is one line, exit 2."""
     import json
 
     base = ["simulate", "--model", "thesis-case2", "--t-final", "1", "--theta1", "0.05", "--json", "--dt", "0.002"]
@@ -206,7 +206,7 @@ def test_cli_integrator_compiled(case2, capsys):
         got["first_violation"]["constraint"] == ref["first_violation"]["constraint"]
         and abs(got["first_violation"]["time_s"] - ref["first_violation"]["time_s"]) <= T_TOL)
     assert abs(got["peaks"]["theta2"] - ref["peaks"]["theta2"]) <= X_TOL
-    code, out, err = _cli(["simulate", "--model", "thesis-case2", "--controller", "energy-lqr",
-                           "--integrator", "compiled", "--t-final", "0.1"], capsys)
+    code, out, err = _cli(["simulate", "--model", "thesis-case2", "--linear", "--integrator", "compiled",
+                           "--t-final", "0.1"], capsys)
     assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
-    assert "not a linear state feedback" in err and "integrator='rk4'" in err
+    assert "linearization" in err and "integrator='rk4'" in err

@@ -28,6 +28,7 @@ converted back. Inputs u in N·m, times in s, forces in N.
 
 from __future__ import annotations
 
+import functools
 import weakref
 from dataclasses import dataclass
 
@@ -213,6 +214,19 @@ def _perturbation_tables(dist, edges, schedule, n):
     return ptau, ppush, np.ascontiguousarray(seg.astype(np.int64)), node
 
 
+@functools.lru_cache(maxsize=16)
+def _schedule(t_final, sample_dt, dt, control_rate, delay, breakpoints):
+    """:func:`numerics.fixed_step_run`'s samples, edges and steps (cached: repeated runs
+    with the same timing reuse them) and which nodes are output samples:
+    smp (K + 1,) bool, the start of step k (a segment's start) or, last, t_final."""
+    samples, _, edges, schedule = numerics.fixed_step_run(t_final, sample_dt, dt, control_rate, delay, breakpoints)
+    st, first = schedule[0], schedule[4]
+    smp = np.append(numerics.member(samples, st) & first, numerics.member(samples, [t_final]))
+    # not flagged read-only: numba types read-only arrays apart (another compilation);
+    # nothing writes them (the kernel reads its schedule)
+    return samples, edges, schedule, smp
+
+
 def run_compiled(model, controller, x0, options, dist):
     """One closed-loop run on the compiled path, recorded at every integrator instant.
 
@@ -252,9 +266,9 @@ def run_compiled(model, controller, x0, options, dist):
     if K.shape != (nu, 2 * n):
         raise ShapeError(f"feedback gain K: expected shape ({nu}, {2 * n}), found {K.shape}")
     zoh = options.control_mode == "zoh"
-    samples, _, edges, schedule = numerics.fixed_step_run(
-        options.t_final, options.sampling_interval(), options.dt, options.control_rate if zoh else None,
-        options.delay, dist.breakpoints)
+    samples, edges, schedule, smp = _schedule(options.t_final, options.sampling_interval(), options.dt,
+                                              options.control_rate if zoh else None, options.delay,
+                                              tuple(dist.breakpoints))
     st, sh, se, upd, first = schedule
     Ks = st.size
     if dist:
@@ -263,7 +277,6 @@ def run_compiled(model, controller, x0, options, dist):
     else:
         pert = (np.zeros((0, n)), np.zeros((0, 0)), np.zeros(0, np.int64), np.zeros(0, np.int64))
         pushes = np.zeros((0, 6))
-    smp = np.append(numerics.member(samples, st) & first, numerics.member(samples, [options.t_final]))
     M, S = Ks + 2, samples.size + 1
 
     def bufs(m):
