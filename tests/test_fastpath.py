@@ -20,7 +20,8 @@ from balance_pin import glossary as G
 from balance_pin.control import make_controller
 from balance_pin.errors import ParameterError
 from balance_pin.sim import numerics
-from balance_pin.sim.fastpath import dynamics_for, eligible
+from balance_pin.sim.fastpath import dynamics_for, eligible, run_compiled
+from balance_pin.sim.perturbations import Disturbances
 from balance_pin.sim.options import SimOptions
 from balance_pin.sim.simulate import simulate
 
@@ -115,6 +116,10 @@ def test_violation_between_samples_is_caught(case2):
     assert v is not None and v.time > 0.1
     assert np.min(np.abs(got.t - v.time)) > 1e-3  # no sample there
     assert np.all(got.feasible_samples[got.t < v.time])
+    # the step loop's own verdict (as the batch engine's) is the one read from its records
+    rec = run_compiled(model, ctrl, np.array(kw.pop("x0")), SimOptions(**kw), Disturbances(model))
+    assert rec.violation[0] == v.time and G.CONSTRAINTS[int(rec.violation[1])] == v.constraint
+    assert rec.violation[2] == v.amount
 
 
 def test_sagittal_3link(case2):
