@@ -17,7 +17,7 @@ import numpy as np
 
 __all__ = ["rk4_step", "rk4_step_into", "crossing_fraction", "settling_time", "settled", "hermite_into",
            "history_state_into", "sample_times", "merge_times", "member", "control_instants",
-           "segment_edges", "segment_steps", "rk4_schedule", "EPS_T"]
+           "segment_edges", "segment_steps", "rk4_schedule", "fixed_step_run", "EPS_T"]
 
 #: s: times closer than this are the same instant (sample grid, control instants, switches).
 EPS_T = 1e-12
@@ -238,21 +238,50 @@ def rk4_schedule(edges, dt, delay=0.0, control_times=()):
     segment_start : ndarray of bool, shape (K,)
         The step is the first of its segment.
     """
-    starts, hs, ends, upd, first = [], [], [], [], []
-    ct = np.asarray(control_times, float)
-    for ta, tb in zip(edges[:-1], edges[1:]):
-        steps, h = segment_steps(ta, tb, dt, delay)
-        j = np.arange(steps)
-        starts.append(ta + j * h)
-        hs.append(np.full(steps, h))
-        e = ta + (j + 1) * h
-        e[-1] = tb
-        ends.append(e)
-        u = np.zeros(steps, bool)
-        u[0] = bool(member(ct, [ta])[0])
-        upd.append(u)
-        f = np.zeros(steps, bool)
-        f[0] = True
-        first.append(f)
-    cat = np.concatenate
-    return cat(starts), cat(hs), cat(ends), cat(upd), cat(first)
+    edges = np.asarray(edges, float)
+    ta, tb = edges[:-1], edges[1:]
+    h_max = dt if delay <= 0 else min(dt, delay)
+    # segment_steps, vectorized (the same IEEE operations, so the same times to the bit)
+    steps = np.maximum(1, np.ceil((tb - ta) / h_max - 1e-9).astype(np.int64))
+    h = (tb - ta) / steps
+    seg = np.repeat(np.arange(ta.size), steps)
+    j = np.arange(seg.size) - np.repeat(np.cumsum(steps) - steps, steps)  # step index in its segment
+    start = ta[seg] + j * h[seg]
+    end = ta[seg] + (j + 1) * h[seg]
+    last = j == steps[seg] - 1
+    end[last] = tb[seg[last]]
+    first = j == 0
+    upd = first & member(np.asarray(control_times, float), ta)[seg]
+    return start, h[seg], end, upd, first
+
+
+def fixed_step_run(t_final, sample_dt, dt, control_rate=None, delay=0.0, breakpoints=()):
+    """Every time grid of one fixed-step RK4 run: the one definition ``simulate``'s
+    'rk4' and 'compiled' integrators and the batch engine take their steps from.
+
+    Parameters
+    ----------
+    t_final, sample_dt, dt : float
+        Duration, output sampling interval and largest RK4 step, s.
+    control_rate : float or None
+        Hz of the zero-order hold (None: continuous control, no control instants).
+    delay : float
+        Sensorimotor delay τ, s (steps at most τ; segments cut at kτ, k <= 8).
+    breakpoints : sequence of float
+        Perturbation switches, s.
+
+    Returns
+    -------
+    samples : ndarray, shape (S,)
+        :func:`sample_times`, s.
+    control_times : ndarray, shape (C,)
+        :func:`control_instants` (empty without a hold), s.
+    edges : ndarray, shape (E,)
+        :func:`segment_edges` (cut at the samples too), s.
+    schedule : tuple
+        :func:`rk4_schedule` of the edges: (start, h, end, update, segment_start).
+    """
+    samples = sample_times(t_final, sample_dt)
+    ct = np.empty(0) if control_rate is None else control_instants(t_final, control_rate)
+    edges = segment_edges(t_final, samples, ct, breakpoints, delay)
+    return samples, ct, edges, rk4_schedule(edges, dt, delay, ct)
