@@ -46,14 +46,16 @@ from ..errors import ParameterError, ShapeError
 from . import chain as ch
 from . import numerics
 from .feedback import LinearFeedback, linear_feedback
-from .options import SimOptions
+from .options import SimOptions, torque_capacity
 
-__all__ = ["BatchDynamics", "BatchResult", "OUTCOMES", "linear_feedback", "LinearFeedback",
+__all__ = ["BatchDynamics", "BatchResult", "BASIN_LABELS", "linear_feedback", "LinearFeedback",
            "simulate_batch", "IDENTIFY_TOL"]
 
-#: The batch outcome labels (index = code): :data:`balance_pin.glossary.BASIN_LABELS`.
-OUTCOMES = G.BASIN_LABELS
-RECOVERED, FELL, DIVERGED, NOT_SETTLED = (G.LABEL_CODE[k] for k in
+#: The batch outcome labels (index = code, :data:`balance_pin.glossary.LABEL_CODE`); not
+#: :data:`balance_pin.glossary.OUTCOMES`, which are a single run's outcomes.
+BASIN_LABELS = G.BASIN_LABELS
+#: Integer codes of the labels (the kernels' ``*_CODE`` constants are the same values).
+RECOVERED_CODE, FELL_CODE, DIVERGED_CODE, NOT_SETTLED_CODE = (G.LABEL_CODE[k] for k in
                                           (G.RECOVERED, G.FELL, G.DIVERGED, G.NOT_SETTLED))
 
 #: Acceptance of the chain against ``pin.aba``: |q̈ - q̈_aba| <= IDENTIFY_TOL (1 + |q̈_aba|).
@@ -186,7 +188,7 @@ class BatchResult:
         crossing (interpolated inside its last step), one whose state became
         non-finite at that state.
     outcome : ndarray of int8, shape (N,)
-        Code of :data:`balance_pin.glossary.LABEL_CODE` (index into :data:`OUTCOMES`).
+        Code of :data:`balance_pin.glossary.LABEL_CODE` (index into :data:`BASIN_LABELS`).
     event_time : ndarray, shape (N,)
         Time of the fall or of reaching ``diverge_rate`` (crossing interpolated
         inside the step), or of the start of the step that became non-finite (s);
@@ -243,12 +245,12 @@ class BatchResult:
     @property
     def labels(self):
         """Outcome names, shape (N,)."""
-        return np.array(OUTCOMES, dtype=object)[self.outcome]
+        return np.array(BASIN_LABELS, dtype=object)[self.outcome]
 
     @property
     def recovered(self):
         """Boolean mask, shape (N,)."""
-        return self.outcome == RECOVERED
+        return self.outcome == RECOVERED_CODE
 
 
 _FIELDS = {f.name for f in dataclasses.fields(SimOptions)}
@@ -285,7 +287,6 @@ def contact_parameters(model, opts, nu):
     :func:`balance_pin.sim.chain.floor_map` or None, (μ, cop_min m, cop_max m), the torque
     capacity (nu,) N·m), from the options exactly as ``simulate`` reads them (the base of
     support ± stance_width/2 if given, else ``model.spec.base_of_support``)."""
-    from .simulate import torque_capacity
 
     if opts.stance_width is not None:
         lo, hi = -opts.stance_width / 2, opts.stance_width / 2
@@ -469,7 +470,7 @@ def _closed_loop_pool(dyn, x_rel, K, x_eq, u_eq, lim, schedule, hold, opts, chec
     x = x_rel.copy()
     active = np.arange(N)
     n_steps = len(st)
-    code[:] = NOT_SETTLED
+    code[:] = NOT_SETTLED_CODE
     steps[:] = n_steps
     event[:] = np.nan
     viol[:] = (np.nan, -1.0, np.nan)
@@ -506,16 +507,16 @@ def _closed_loop_pool(dyn, x_rel, K, x_eq, u_eq, lim, schedule, hold, opts, chec
             f_fall, i_fall = numerics.crossing_fraction(th0[r], th1[r], fall_limit)
             f_div, i_div = numerics.crossing_fraction(w0[r], w1[r], diverge_rate)
             if i_div >= 0 and (i_fall < 0 or f_div < f_fall):
-                c, frac = DIVERGED, f_div
+                c, frac = DIVERGED_CODE, f_div
             else:
-                c, frac = FELL, f_fall
+                c, frac = FELL_CODE, f_fall
             xn[r] = xa_[r] + frac * (xn[r] - xa_[r])
             code[active[r]] = c
             event[active[r]] = st[k] + frac * sh[k]
             stop[r] = True
             rr = active[r:r + 1]
             _pool_judge(dyn, event[active[r]], xn[r:r + 1], applied(xn[r:r + 1], rr), rr, ok, fpar, cap, viol)
-        code[active[bad]] = DIVERGED
+        code[active[bad]] = DIVERGED_CODE
         event[active[bad]] = st[k]
         x[active] = xn
         if stop.any():
@@ -530,7 +531,7 @@ def _closed_loop_pool(dyn, x_rel, K, x_eq, u_eq, lim, schedule, hold, opts, chec
     Pn = coords.state_transform(n)[0]
     for r in active:
         if numerics.settled(Pn @ x[r], n, opts.settle_angle, opts.settle_rate):
-            code[r] = RECOVERED
+            code[r] = RECOVERED_CODE
     if bar is not None:
         bar.update(N - done_before)
 

@@ -306,13 +306,13 @@ def run_compiled(model, controller, x0, options, dist):
     A, B = body.com_map
     outcome, event_time, message = None, None, "reached t_final"
     trace = absolute(tr, nt)
-    if code == kernels.FELL or code == kernels.DIVERGED:
+    if code == kernels.FELL_CODE or code == kernels.DIVERGED_CODE:
         event_time = float(event)
         lim = np.concatenate([np.full(n, options.fall_limit), np.full(n, options.diverge_rate)])
         xe = trace[1][-1] if nt else np.zeros(2 * n)
         reach = np.abs(xe) / lim
         if reach.max() >= 1.0 - 1e-9:  # the crossing (interpolated to the limit inside its step)
-            i = int(np.argmax(reach[:n])) if code == kernels.FELL else n + int(np.argmax(reach[n:]))
+            i = int(np.argmax(reach[:n])) if code == kernels.FELL_CODE else n + int(np.argmax(reach[n:]))
             outcome = G.FELL if i < n else G.DIVERGED
             unit = "rad" if i < n else "rad/s"
             message = f"|{G.state_names(n)[i]}| reached {lim[i]:g} {unit} at t = {event_time:g} s"

@@ -33,10 +33,10 @@ from . import numerics as _numerics
 #: (:func:`kernels_for`); 0: read from the arguments.
 NJ = 0
 
-RECOVERED = G.LABEL_CODE[G.RECOVERED]
-FELL = G.LABEL_CODE[G.FELL]
-DIVERGED = G.LABEL_CODE[G.DIVERGED]
-NOT_SETTLED = G.LABEL_CODE[G.NOT_SETTLED]
+RECOVERED_CODE = G.LABEL_CODE[G.RECOVERED]
+FELL_CODE = G.LABEL_CODE[G.FELL]
+DIVERGED_CODE = G.LABEL_CODE[G.DIVERGED]
+NOT_SETTLED_CODE = G.LABEL_CODE[G.NOT_SETTLED]
 
 
 def _refresh_cache():
@@ -175,14 +175,14 @@ def _absolute(x, n, th, w):
 
 
 def _step_and_check(t, x, h, args, n, fall_limit, diverge_rate, work, xn, th0, w0, th1, w1):
-    """One RK4 step from x into xn; returns (code, frac): code -1 no event, FELL or
-    DIVERGED; on an event xn is the state at the crossing (linear inside the step,
+    """One RK4 step from x into xn; returns (code, frac): code -1 no event, FELL_CODE or
+    DIVERGED_CODE; on an event xn is the state at the crossing (linear inside the step,
     at the fraction frac of the step), or the non-finite state with frac = -1."""
     n = n if NJ == 0 else NJ
     _rk4_step_into_nonrt(_closed_loop_rhs_nonrt, t, x, h, args, work, xn)
     for i in range(2 * n):
         if not math.isfinite(xn[i]):
-            return DIVERGED, -1.0
+            return DIVERGED_CODE, -1.0
     _absolute(x, n, th0, w0)
     _absolute(xn, n, th1, w1)
     f_fall, i_fall = _crossing_fraction_nonrt(th0, th1, fall_limit)
@@ -190,9 +190,9 @@ def _step_and_check(t, x, h, args, n, fall_limit, diverge_rate, work, xn, th0, w
     if i_fall < 0 and i_div < 0:
         return -1, 1.0
     if i_div >= 0 and (i_fall < 0 or f_div < f_fall):
-        code, frac = DIVERGED, f_div
+        code, frac = DIVERGED_CODE, f_div
     else:
-        code, frac = FELL, f_fall
+        code, frac = FELL_CODE, f_fall
     for i in range(2 * n):
         xn[i] = x[i] + frac * (xn[i] - x[i])
     return code, frac
@@ -319,7 +319,7 @@ def _run_schedule(x, xn, st, sh, se, upd, first, args, n, fall_limit, diverge_ra
     a = x
     b = xn
     flip = False
-    code = NOT_SETTLED
+    code = NOT_SETTLED_CODE
     event = math.nan
     K = st.shape[0]
     k = 0
@@ -419,7 +419,7 @@ def _run_schedule(x, xn, st, sh, se, upd, first, args, n, fall_limit, diverge_ra
                     nt += 1
         a, b = b, a
         flip = not flip
-    if code == NOT_SETTLED and K > 0 and (on or (judge and not delayed)):  # the last node
+    if code == NOT_SETTLED_CODE and K > 0 and (on or (judge and not delayed)):  # the last node
         if has_pert and node[K] != cur:
             _load_row(args, ptau, ppush, node[K])
         _closed_loop_rhs_nonrt(se[K - 1], a, args, fbuf)
@@ -494,10 +494,10 @@ def _closed_loop_batch_kernel(x0, geom, gravity, S, Ks, Ds, Kfb, x_eq, u_eq, lim
         code, k, event = _run_schedule(x, xn, st, sh, se, upd, first, args, n, fall_limit, diverge_rate, work,
                                        th0, w0, th1, w1, check, fmap, fpar, cap, np.empty(2 * n), np.empty(nu),
                                        np.empty(3), np.empty(4), viol, _no_pert(n), _no_rec(n, nu))
-        if code == NOT_SETTLED:
+        if code == NOT_SETTLED_CODE:
             _absolute(x, n, th1, w1)
             if settled(np.concatenate((th1, w1)), n, settle_angle, settle_rate):
-                code = RECOVERED
+                code = RECOVERED_CODE
         out_x[r] = x
         out_code[r] = code
         out_steps[r] = k

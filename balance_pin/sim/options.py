@@ -24,7 +24,7 @@ from .. import glossary as G
 from ..body.anthropometry import PHYSIOLOGICAL_DELAY
 from ..errors import ParameterError, ShapeError, check_choice, check_range
 
-__all__ = ["SimOptions", "RULES", "INTEGRATORS", "CONTROL_MODES", "ADAPTIVE_METHODS",
+__all__ = ["SimOptions", "RULES", "torque_capacity", "INTEGRATORS", "CONTROL_MODES", "ADAPTIVE_METHODS",
            "DEFAULT_SAMPLE_DT", "DEPRECATED_NAMES", "FIELDS", "check_torque_limit", "resolve_options",
            "body_options"]
 
@@ -290,3 +290,12 @@ def body_options(model, base=None):
     if getattr(model.spec, "preset", None) != "physiological":
         return base
     return base.replace(torque_limit=tuple(model.spec.torque_limits), delay=PHYSIOLOGICAL_DELAY.value)
+
+
+def torque_capacity(model, opts):
+    """N·m per input, shape (nu,): the limit of the verdict's 'torque' constraint — the
+    smaller of the saturation ``opts.torque_limit`` and the body's maximum torques
+    ``model.spec.torque_limits`` (inf where neither applies)."""
+    limits = opts.torque_limits(model.nu)
+    body = getattr(model.spec, "torque_limits", None)
+    return limits if body is None else np.minimum(limits, np.asarray(body, float))

@@ -66,8 +66,6 @@ import bisect
 import math
 
 import numpy as np
-from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, Radau
-from scipy.optimize import brentq
 
 from .. import glossary as G
 from ..dynamics import coordinates as coords
@@ -77,7 +75,7 @@ from ..errors import BalancePinError, ParameterError, ShapeError, check_model
 from .feedback import LinearFeedback
 from . import numerics
 from .numerics import crossing_fraction, rk4_step, settling_time
-from .options import ADAPTIVE_METHODS, CONTROL_MODES, INTEGRATORS, SimOptions, resolve_options
+from .options import ADAPTIVE_METHODS, CONTROL_MODES, INTEGRATORS, SimOptions, resolve_options, torque_capacity
 from .perturbations import Disturbances, check_vector
 from .result import OUTCOMES, SimulationResult, StepTrace
 
@@ -85,10 +83,23 @@ __all__ = ["simulate", "torque_capacity", "SimOptions", "INTEGRATORS", "CONTROL_
            "SimulationResult", "OUTCOMES"]
 
 _EPS_T = 1e-12  # s: times closer than this are the same instant
-_SOLVERS = {"DOP853": DOP853, "RK45": RK45, "RK23": RK23, "Radau": Radau, "BDF": BDF, "LSODA": LSODA}
 #: Explicit Runge–Kutta solvers reuse the last stage's derivative (FSAL) as the next
 #: step's first; after an update() that derivative is refreshed (see _Run.accept).
-_FSAL = (DOP853, RK45, RK23)
+_FSAL_METHODS = ("DOP853", "RK45", "RK23")
+
+
+def _brentq():
+    from scipy.optimize import brentq  # the adaptive path's event location only
+    return brentq
+
+
+def _solver_class(method):
+    """scipy's solver class for ``method`` (scipy.integrate is imported here, by the
+    adaptive path only, so the fixed-step and batch commands start without it)."""
+    from scipy import integrate
+    return getattr(integrate, method)
+
+
 _EPS = np.finfo(float).eps
 #: Dense-output instants read inside each accepted adaptive step (besides its end) for
 #: the summary figures: a smooth peak between them is off by O((h / 16)²) of its curvature.
@@ -321,7 +332,7 @@ class _Run:
         if not np.all(np.isfinite(self.rhs(ta, x))):
             return G.DIVERGED, float(ta), f"non-finite dynamics at t = {ta:g} s"
         extra = {"max_step": self.delay} if self.delay > 0 else {}  # x(t − τ) is always in the history
-        solver = _SOLVERS[opts.method](self.rhs, ta, x, tb, rtol=opts.rtol, atol=opts.atol, **extra)
+        solver = _solver_class(opts.method)(self.rhs, ta, x, tb, rtol=opts.rtol, atol=opts.atol, **extra)
         finite = np.isfinite(self.stop_limits)
         g = self.stop_limits - np.abs(x)
         i_eval = 0
@@ -346,7 +357,7 @@ class _Run:
             g_new = self.stop_limits - np.abs(y)
             active = np.flatnonzero(finite & (g >= 0) & (g_new <= 0))
             if active.size:
-                roots = [(brentq(lambda s, i=i: self.stop_limits[i] - abs(sol(s)[i]), t_old, t,
+                roots = [(_brentq()(lambda s, i=i: self.stop_limits[i] - abs(sol(s)[i]), t_old, t,
                                  xtol=4 * _EPS, rtol=4 * _EPS), int(i)) for i in active]
                 te, hit = min(roots)
                 t, y = te, sol(te)
@@ -374,7 +385,7 @@ class _Run:
                 x_end = ys[:, -1]
             if not self.zoh:
                 self.accept(t, y)
-                if self.update is not None and solver.status == "running" and isinstance(solver, _FSAL):
+                if self.update is not None and solver.status == "running" and opts.method in _FSAL_METHODS:
                     solver.f = self.rhs(t, y)  # the next step starts with the updated controller
             if at_end is not None:
                 self.record(t, at_end)  # a sample at the step's end: the input applied from here on
@@ -551,15 +562,6 @@ def simulate(model, controller=None, x0=None, t_final=None, *, options=None, tor
         "model": model.name, "model_options": model.options(), **dist.describe(),
     }
     return result
-
-
-def torque_capacity(model, opts):
-    """N·m per input, shape (nu,): the limit of the verdict's 'torque' constraint — the
-    smaller of the saturation ``opts.torque_limit`` and the body's maximum torques
-    ``model.spec.torque_limits`` (inf where neither applies)."""
-    limits = opts.torque_limits(model.nu)
-    body = getattr(model.spec, "torque_limits", None)
-    return limits if body is None else np.minimum(limits, np.asarray(body, float))
 
 
 def _floor(model, plant, t, x, u, n):
