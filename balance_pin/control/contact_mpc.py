@@ -156,7 +156,11 @@ class ContactMPCController(Controller):
     fz_min_fraction : float
         F_z,min as a fraction of the body weight (0.05).
     angle_bound : float
-        rad, the fall bound on every |θ_i| at the nodes (1.2).
+        rad, the fall bound on every |θ_i| at the nodes (1.55, just inside the verdict's
+        ``glossary.FALL_LIMIT`` = π/2). The trajectory-optimization reference recovers
+        large opposite leans by swinging the trunk past 1.2 rad (θ2 ≈ −1.23 rad from
+        (−0.36, 0) rad, ``tools/reference_set.py``); a bound of 1.2 rad made those plans
+        infeasible (docs/feasible-balance.md).
     delay : float
         τ, s: plan from the state predicted over the delay (0).
     slack_weight : float
@@ -183,7 +187,7 @@ class ContactMPCController(Controller):
 
     def __init__(self, model, design, *, horizon_nodes=40, node_dt=0.02, torque_limit=None,
                  mu=G.FRICTION_MU, base_of_support=None, margin=0.1, fz_min_fraction=0.05,
-                 angle_bound=1.2, delay=0.0, slack_weight=1e4, iterations=1, lqr_angle=0.02):
+                 angle_bound=1.55, delay=0.0, slack_weight=1e4, iterations=1, lqr_angle=0.02):
         self.model = model
         self.n = model.n_joints
         self.nx = 2 * self.n
