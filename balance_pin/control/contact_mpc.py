@@ -21,6 +21,7 @@ by :class:`~balance_pin.control.predictor.StatePredictor` — the controller
        min  Σ_k node_dt (x_k'Q x_k + u_k'R u_k) + x_N' S x_N     (S: the LQR's Riccati matrix)
        s.t. (at nodes 0…N−1) F_z ≥ F_z,min,  |F_x| ≤ (1 − margin) μ F_z,
             (1 − margin) x_min F_z ≤ −(M + h F_x) ≤ (1 − margin) x_max F_z   (CoP in the base of support)
+            the same at each hold's end (x_{k+1}, u_k), shrunk by ``hold_end_margin``,
             |u_k| ≤ torque_limit,  |θ_i,k| ≤ angle_bound  (fall bounds)
 
    (all linear in (δx, δu) once w is linearized; the CoP bound is multiplied through
@@ -169,6 +170,12 @@ class ContactMPCController(Controller):
         Rollout-linearize-solve passes per instant (1: real-time iteration).
     lqr_angle : float
         rad, the near-upright level S_11 · lqr_angle² below which the LQR acts (0.02; 0 = never).
+    hold_end_margin : float or None
+        Fraction in [0, 0.9]: the contact set is also imposed, shrunk by this fraction, on
+        the END of each hold, (x_{k+1}, u_k) — the state the held input reaches before the
+        next node (0.03; None = the nodes only). The verdict checks every integrator step
+        of a hold, the node rows only its start; the end rows are linearized with node
+        k + 1's state Jacobian (the wrench is exactly affine in u).
 
     Attributes
     ----------
@@ -187,7 +194,8 @@ class ContactMPCController(Controller):
 
     def __init__(self, model, design, *, horizon_nodes=40, node_dt=0.02, torque_limit=None,
                  mu=G.FRICTION_MU, base_of_support=None, margin=0.1, fz_min_fraction=0.05,
-                 angle_bound=1.55, delay=0.0, slack_weight=1e4, iterations=1, lqr_angle=0.02):
+                 angle_bound=1.55, delay=0.0, slack_weight=1e4, iterations=1, lqr_angle=0.02,
+                 hold_end_margin=0.03):
         self.model = model
         self.n = model.n_joints
         self.nx = 2 * self.n
@@ -215,6 +223,8 @@ class ContactMPCController(Controller):
         self.wrench = FloorWrench(model)
         self.predictor = StatePredictor(model, delay)
         self._C, self._d = self._contact_rows()
+        self.hold_end_margin = None if hold_end_margin is None else check_range("hold_end_margin", hold_end_margin, 0.0, 0.9)
+        self._C_end, self._d_end = (None, None) if hold_end_margin is None else self._contact_rows(self.hold_end_margin)
         self.reset()
 
     @classmethod
@@ -293,9 +303,9 @@ class ContactMPCController(Controller):
         Wu = np.vstack([dF_du, self.model.S[0]])
         return Ad, Bd, w, Wrel @ P_inv, Wu
 
-    def _contact_rows(self):
-        """C (5, 3), d (5,): C w + d ≤ 0 is the contact set (with the margin)."""
-        s = 1.0 - self.margin
+    def _contact_rows(self, margin=None):
+        """C (5, 3), d (5,): C w + d ≤ 0 is the contact set (with ``margin``, default the controller's)."""
+        s = 1.0 - (self.margin if margin is None else margin)
         lo, hi = self.base_of_support
         mu, h = s * self.mu, self.h
         C = np.array([[0.0, -1.0, 0.0],          # F_z ≥ F_z,min
@@ -341,8 +351,9 @@ class ContactMPCController(Controller):
         Wrows, wrhs = [], []
         prev = np.zeros((nx, nz))     # ∂δx_k/∂δU
         C, d = self._C, self._d
+        lins = [self._linearize_node(X[k], U[k]) for k in range(N)]
         for k in range(N):
-            Ad, Bd, w0, Wx, Wu = self._linearize_node(X[k], U[k])
+            Ad, Bd, w0, Wx, Wu = lins[k]
             rows = C @ Wx @ prev
             rows[:, k * nu:(k + 1) * nu] += C @ Wu
             Wrows.append(rows)
@@ -351,6 +362,18 @@ class ContactMPCController(Controller):
             nxt[:, k * nu:(k + 1) * nu] += Bd
             Gam[k * nx:(k + 1) * nx] = nxt
             prev = nxt
+            if self._C_end is not None:
+                # the hold's end: state x_{k+1} under the held input u_k (the verdict
+                # checks every integrator step of the hold, the nodes only its start)
+                if k + 1 < N:
+                    _, _, w1, Wx1, Wu1 = lins[k + 1]
+                    w1 = w1 + Wu1 @ (U[k] - U[k + 1])  # the wrench is affine in u
+                else:
+                    _, _, w1, Wx1, Wu1 = self._linearize_node(X[k + 1], U[k])
+                rows = self._C_end @ Wx1 @ nxt
+                rows[:, k * nu:(k + 1) * nu] += self._C_end @ Wu1
+                Wrows.append(rows)
+                wrhs.append(-(self._C_end @ w1 + self._d_end))
         Xs = X[1:].reshape(-1)
         Qb = np.kron(np.eye(N), self.node_dt * self.Q)
         Qb[-nx:, -nx:] = self.S
