@@ -157,3 +157,50 @@ def test_bad_options(case2):
         make_controller("contact-mpc", case2, node_dt=0.0)
     with pytest.raises(BalancePinError, match="torque_limit"):
         make_controller("contact-mpc", case2, torque_limit=(1.0, 2.0, 3.0))
+
+
+def _end_row_values(c, model, x0, U, k, end=True):
+    """C_end w + d_end at the end of hold k, (x_{k+1}, u_k) (``end``; else the node rows
+    C w + d at (x_k, u_k)), with the floor wrench from RNEA (``floor_forces``,
+    accelerations from ``pin.aba``) on the controller's RK4 rollout."""
+    x = c._rollout(x0, U)[k + 1 if end else k]
+    xr = coords.absolute_to_relative(x, n=2)
+    ff = floor_forces(model, xr[:2], xr[2:], model.forward_dynamics(xr[:2], xr[2:], U[k]))
+    w = np.array([ff.force[0][0], ff.force[0][1], ff.moment[0]])
+    return c._C_end @ w + c._d_end if end else c._C @ w + c._d
+
+
+def test_hold_end_rows_against_rnea_and_finite_differences(case2):
+    """The contact rows at each hold's end (x_{k+1}, u_k): at δU = 0 they are the RNEA
+    floor wrench's rows (to 1e-8 N); their coefficients on δu_{k−1}, δu_k (node k + 1's
+    state Jacobian, the wrench affine in u) match central differences of the rolled-out
+    RNEA rows to 1 % of their largest entry with ~20 N·m node-to-node input jumps
+    (measured 0.28 %), and that error is first order in the jump (halving the jumps:
+    ratio in [1.5, 2.5], measured 1.94). The node rows' coefficients match to 1e-4
+    (measured 5e-6)."""
+    c = ContactMPCController.from_model(case2, torque_limit=LIMIT)
+    assert c.hold_end_margin == 0.03
+    x0 = np.array([0.3, 0.18, 0.0, 0.0])
+    U0, _ = c._initial_inputs(x0)
+    jumps = np.random.default_rng(3).normal(size=U0.shape)
+    N, nu, k = c.N, c.nu, 20
+    r = slice((2 * k + 1) * 5, (2 * k + 2) * 5)  # node k's block, then hold k's end
+    cols = range((k - 1) * nu, (k + 1) * nu)       # δu_{k−1}, δu_k
+    rn = slice(2 * k * 5, (2 * k + 1) * 5)
+    err, err_node = [], []
+    for scale in (20.0, 10.0):
+        U = U0 + scale * jumps
+        _, rows, rhs = c._assemble(c._rollout(x0, U), U)
+        assert rows.shape == (2 * 5 * N, N * nu)
+        np.testing.assert_allclose(_end_row_values(c, case2, x0, U, k), -rhs[r], atol=1e-8)
+        for end, rr, out in ((True, r, err), (False, rn, err_node)):
+            J = np.empty((5, len(cols)))
+            for col, i in enumerate(cols):
+                d = np.zeros(N * nu)
+                d[i] = 1e-3
+                J[:, col] = (_end_row_values(c, case2, x0, U + d.reshape(N, nu), k, end)
+                             - _end_row_values(c, case2, x0, U - d.reshape(N, nu), k, end)) / 2e-3
+            out.append(np.abs(J - rows[rr][:, list(cols)]).max() / np.abs(J).max())
+    assert err[0] < 0.01
+    assert 1.5 < err[0] / err[1] < 2.5, err
+    assert max(err_node) < 1e-4, err_node

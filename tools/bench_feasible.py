@@ -197,6 +197,20 @@ def largest_push(model_name, name, tau, height, t_final, h, lim, j_max=200.0, st
     return lo
 
 
+def merge_push(path, out):
+    """``out`` with the curves of the configurations already in the push file ``path``
+    (same model, heights, limits, horizon, step and bisection; else an error)."""
+    with open(path) as fh:
+        old = json.load(fh)
+    keys = ("model", "torque_limit", "heights_m", "t_final", "h", "bisection")
+    if any(old.get(k) != out[k] for k in keys):
+        raise SystemExit(f"{path} has another model, heights, limits or bisection: not merged")
+    merged = dict(out)
+    merged["largest_push_Ns"] = dict(old["largest_push_Ns"])
+    merged["command"] = old.get("command", "") + " ; " + out["command"]
+    return merged
+
+
 def write_json(path, data):
     """Write ``data`` as JSON to ``path`` atomically (replacing it)."""
     atomic_write(path, lambda fh: json.dump(data, fh, indent=1), force=True)
@@ -221,7 +235,7 @@ def main(argv=None):
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--out", default=None)
     p.add_argument("--merge", action="store_true",
-                   help="keep the other configurations already in --out (same model, grid and limits)")
+                   help="keep the other configurations already in --out (same model, grid or push heights, and limits)")
     p.add_argument("--j-max", type=float, default=200.0, help="N·s, upper end of the push bisection")
     p.add_argument("--steps", type=int, default=7, help="halvings of the push bisection")
     p.add_argument("--push-heights", default=None,
@@ -235,6 +249,8 @@ def main(argv=None):
                "t_final": a.t_final, "h": a.h, "bisection": {"j_max_Ns": a.j_max, "steps": a.steps},
                "impulse_energy_identity_max_rel_error": max(impulse_energy_error(body, z) for z in heights),
                **provenance(argv)}
+        if a.merge and a.out:
+            out = merge_push(a.out, out)
         for cfg in a.configs.split(","):
             name, tau = cfg.split(":")
             curve = [largest_push(a.model, name, float(tau), z, a.t_final, a.h, lim, a.j_max, a.steps)

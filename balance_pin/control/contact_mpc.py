@@ -343,8 +343,14 @@ class ContactMPCController(Controller):
             X[k + 1] = self._rk4(X[k], U[k])
         return X
 
-    def _qp(self, X, U, soft):
-        """Condensed QP in δU (and slacks when ``soft``); returns (status_ok, δU)."""
+    def _assemble(self, X, U):
+        """The condensed dynamics and the contact rows about the rollout (X, U).
+
+        Returns (Gam shape (N·2n, N·nu): δx_{k+1} = Gam[k] δU; rows shape (r, N·nu) and
+        rhs shape (r,): the linearized contact set is rows δU ≤ rhs). The rows come in
+        the order node 0, [hold 0's end], node 1, [hold 1's end], … (5 each; the hold-end
+        blocks when ``hold_end_margin`` is set).
+        """
         N, nx, nu = self.N, self.nx, self.nu
         nz = N * nu
         Gam = np.zeros((N * nx, nz))  # δx_{k+1} = Σ_j Gam[k, j] δu_j
@@ -374,6 +380,13 @@ class ContactMPCController(Controller):
                 rows[:, k * nu:(k + 1) * nu] += self._C_end @ Wu1
                 Wrows.append(rows)
                 wrhs.append(-(self._C_end @ w1 + self._d_end))
+        return Gam, np.vstack(Wrows), np.concatenate(wrhs)
+
+    def _qp(self, X, U, soft):
+        """Condensed QP in δU (and slacks when ``soft``); returns (status_ok, δU)."""
+        N, nx, nu = self.N, self.nx, self.nu
+        nz = N * nu
+        Gam, Wrows, wrhs = self._assemble(X, U)
         Xs = X[1:].reshape(-1)
         Qb = np.kron(np.eye(N), self.node_dt * self.Q)
         Qb[-nx:, -nx:] = self.S
@@ -384,8 +397,8 @@ class ContactMPCController(Controller):
         sel = np.concatenate([np.arange(k * nx, k * nx + self.n) for k in range(N)])
         Ath = Gam[sel]
         th = Xs[sel]
-        A_soft = np.vstack(Wrows + [Ath, -Ath])
-        u_soft = np.concatenate(wrhs + [self.angle_bound - th, self.angle_bound + th])
+        A_soft = np.vstack([Wrows, Ath, -Ath])
+        u_soft = np.concatenate([wrhs, self.angle_bound - th, self.angle_bound + th])
         ns = A_soft.shape[0]
         if self.torque_limit is not None:
             lim = np.tile(self.torque_limit, N)
