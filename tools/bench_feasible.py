@@ -211,6 +211,23 @@ def merge_push(path, out):
     return merged
 
 
+def read_checkpoint(path, cfg):
+    """{(i, j): cell record} of configuration ``cfg`` already in the checkpoint file (JSON lines)."""
+    try:
+        with open(path) as fh:
+            lines = [json.loads(line) for line in fh if line.strip()]
+    except FileNotFoundError:
+        return {}
+    return {tuple(d["cell"]): d["record"] for d in lines if d["config"] == cfg}
+
+
+def append_checkpoint(path, cfg, cell, rec):
+    """Append one finished cell to the checkpoint file (one JSON line; None: no file)."""
+    if path:
+        with open(path, "a") as fh:
+            fh.write(json.dumps({"config": cfg, "cell": list(cell), "record": rec}) + "\n")
+
+
 def write_json(path, data):
     """Write ``data`` as JSON to ``path`` atomically (replacing it)."""
     atomic_write(path, lambda fh: json.dump(data, fh, indent=1), force=True)
@@ -236,6 +253,9 @@ def main(argv=None):
     p.add_argument("--out", default=None)
     p.add_argument("--merge", action="store_true",
                    help="keep the other configurations already in --out (same model, grid or push heights, and limits)")
+    p.add_argument("--checkpoint", default=None,
+                   help="JSON-lines file: each finished cell is appended; cells already in it are not re-run "
+                        "(resume a stopped map; the runs are deterministic)")
     p.add_argument("--j-max", type=float, default=200.0, help="N·s, upper end of the push bisection")
     p.add_argument("--steps", type=int, default=7, help="halvings of the push bisection")
     p.add_argument("--push-heights", default=None,
@@ -292,13 +312,23 @@ def main(argv=None):
         cells = [(i, j) for i in range(a.grid) for j in range(a.grid)]
         mirror = {c: (a.grid - 1 - c[0], a.grid - 1 - c[1]) for c in cells}
         todo = [c for c in cells if not symmetric or c <= mirror[c]]
-        jobs = [(a.model, name, tau, [th[i], th[j], 0.0, 0.0], a.t_final, a.h, lim) for i, j in todo]
+        if ref is not None:  # the reference's cells first (they decide the fraction)
+            todo.sort(key=lambda c: not ref[c])
+        done = {}
+        if a.checkpoint:
+            done = {c: rec for c, rec in read_checkpoint(a.checkpoint, cfg).items() if c in todo}
+        left = [c for c in todo if c not in done]
+        jobs = [(a.model, name, tau, [th[i], th[j], 0.0, 0.0], a.t_final, a.h, lim) for i, j in left]
         t0 = time.time()
         if a.workers > 1:
             with ProcessPoolExecutor(a.workers) as ex:
-                done = dict(zip(todo, ex.map(_cell, jobs)))
+                for c, rec in zip(left, ex.map(_cell, jobs)):
+                    done[c] = rec
+                    append_checkpoint(a.checkpoint, cfg, c, rec)
         else:
-            done = dict(zip(todo, (_cell(j) for j in jobs)))
+            for c, job in zip(left, jobs):
+                done[c] = _cell(job)
+                append_checkpoint(a.checkpoint, cfg, c, done[c])
         res = [done[c] if c in done else done[mirror[c]] for c in cells]
         dyn = np.array([r["outcome"] == G.STABILIZED for r in res]).reshape(a.grid, a.grid)
         feas = np.array([r["feasible"] for r in res]).reshape(a.grid, a.grid)
