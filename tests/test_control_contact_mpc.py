@@ -204,3 +204,25 @@ def test_hold_end_rows_against_rnea_and_finite_differences(case2):
     assert err[0] < 0.01
     assert 1.5 < err[0] / err[1] < 2.5, err
     assert max(err_node) < 1e-4, err_node
+
+
+def test_pure_ankle_lean_recovered_by_a_trunk_swing_past_1_2_rad(case2):
+    """From (0.36, 0) rad (lost with the old 1.2 rad fall bound at the nodes: contact lost
+    at 1.42 s) contact-mpc recovers feasibly by simulate's verdict, the trunk swinging to
+    |θ2| > 1.2 rad (measured 1.55 rad, as the IPOPT reference swings it to 1.23 rad from
+    the mirror start); every integrator step re-checked by RNEA (``floor_forces``, q̈ from
+    ``pin.aba`` at the step's state and applied input): grf_z > 0, friction, CoP inside
+    ±0.167 m, |u| ≤ 150 N·m."""
+    from balance_pin.report.feasible_findings import feasible_run
+    r, c = feasible_run(case2, "contact-mpc", 0.0, (0.36, 0.0, 0.0, 0.0), LIMIT)
+    assert r.outcome == "stabilized" and r.feasible_recovery, r.violation
+    s = r.steps
+    assert np.abs(s.x[:, 1]).max() > 1.2
+    assert np.abs(s.x[:, 1]).max() < np.pi / 2
+    xr = s.x @ coords.P_INV.T
+    acc = np.array([case2.forward_dynamics(xr[i, :2], xr[i, 2:], s.u[i]) for i in range(len(s.t))])
+    fe = feasibility(floor_forces(case2, xr[:, :2], xr[:, 2:], acc), model=case2, t=s.t)
+    assert fe.all_feasible, fe.summary()
+    assert fe.max_abs_cop <= 0.167125
+    assert np.all(np.abs(s.u) <= np.asarray(LIMIT) + 1e-9)
+    assert not any(k == "soft" for _, k in c.fallbacks)
