@@ -256,6 +256,8 @@ def main(argv=None):
     p.add_argument("--checkpoint", default=None,
                    help="JSON-lines file: each finished cell is appended; cells already in it are not re-run "
                         "(resume a stopped map; the runs are deterministic)")
+    p.add_argument("--reverse", action="store_true",
+                   help="run the cells in reverse order (two processes sharing one --checkpoint split a map)")
     p.add_argument("--j-max", type=float, default=200.0, help="N·s, upper end of the push bisection")
     p.add_argument("--steps", type=int, default=7, help="halvings of the push bisection")
     p.add_argument("--push-heights", default=None,
@@ -314,6 +316,8 @@ def main(argv=None):
         todo = [c for c in cells if not symmetric or c <= mirror[c]]
         if ref is not None:  # the reference's cells first (they decide the fraction)
             todo.sort(key=lambda c: not ref[c])
+        if a.reverse:
+            todo.reverse()
         done = {}
         if a.checkpoint:
             done = {c: rec for c, rec in read_checkpoint(a.checkpoint, cfg).items() if c in todo}
