@@ -342,7 +342,10 @@ def main(argv=None):
                  "cells": res, "runs_with_soft_fallback": int(sum(r["soft"] > 0 for r in res)),
                  "feasible_runs_with_soft_fallback": int(sum(r["soft"] > 0 and r["feasible"] for r in res)),
                  "runs_with_tail_fallback": int(sum(r["tail"] > 0 for r in res)),
-                 "wall_time_s": time.time() - t0, "runs": len(todo), **provenance(argv)}
+                 # resumed from a checkpoint: the sum of the cells' own wall times (a serial
+                 # run's wall time; with several processes each cell's is inflated by the others)
+                 "wall_time_s": time.time() - t0 if len(left) == len(todo) else float(sum(done[c]["wall_s"] for c in todo)),
+                 "runs": len(todo), "cells_from_checkpoint": len(todo) - len(left), **provenance(argv)}
         line = f"{a.model} {name:14s} tau={tau:.2f}s  feasible {feas.sum():3d}/{a.grid**2}"
         if ref is not None:
             entry["fraction_of_reference"] = float((feas & ref).sum() / max(ref.sum(), 1))
