@@ -157,6 +157,10 @@ def test_bad_options(case2):
         make_controller("contact-mpc", case2, node_dt=0.0)
     with pytest.raises(BalancePinError, match="torque_limit"):
         make_controller("contact-mpc", case2, torque_limit=(1.0, 2.0, 3.0))
+    with pytest.raises(BalancePinError, match=r"hold_end_margin.*1\.5"):
+        make_controller("contact-mpc", case2, hold_end_margin=1.5)
+    with pytest.raises(BalancePinError, match=r"angle_bound.*4"):
+        make_controller("contact-mpc", case2, angle_bound=4.0)
 
 
 def _end_row_values(c, model, x0, U, k, end=True):
