@@ -212,6 +212,37 @@ def largest_push(model_name, name, tau, height, t_final, h, lim, j_max=200.0, st
     return lo
 
 
+def merge_push(path, out):
+    """``out`` with the curves of the configurations already in the push file ``path``
+    (same model, heights, limits, horizon, step and bisection; else an error)."""
+    with open(path) as fh:
+        old = json.load(fh)
+    keys = ("model", "torque_limit", "heights_m", "t_final", "h", "bisection")
+    if any(old.get(k) != out[k] for k in keys):
+        raise SystemExit(f"{path} has another model, heights, limits or bisection: not merged")
+    merged = dict(out)
+    merged["largest_push_Ns"] = dict(old["largest_push_Ns"])
+    merged["command"] = old.get("command", "") + " ; " + out["command"]
+    return merged
+
+
+def read_checkpoint(path, cfg):
+    """{(i, j): cell record} of configuration ``cfg`` already in the checkpoint file (JSON lines)."""
+    try:
+        with open(path) as fh:
+            lines = [json.loads(line) for line in fh if line.strip()]
+    except FileNotFoundError:
+        return {}
+    return {tuple(d["cell"]): d["record"] for d in lines if d["config"] == cfg}
+
+
+def append_checkpoint(path, cfg, cell, rec):
+    """Append one finished cell to the checkpoint file (one JSON line; None: no file)."""
+    if path:
+        with open(path, "a") as fh:
+            fh.write(json.dumps({"config": cfg, "cell": list(cell), "record": rec}) + "\n")
+
+
 def write_json(path, data):
     """Write ``data`` as JSON to ``path`` atomically (replacing it)."""
     atomic_write(path, lambda fh: json.dump(data, fh, indent=1), force=True)
@@ -236,7 +267,12 @@ def main(argv=None):
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--out", default=None)
     p.add_argument("--merge", action="store_true",
-                   help="keep the other configurations already in --out (same model, grid and limits)")
+                   help="keep the other configurations already in --out (same model, grid or push heights, and limits)")
+    p.add_argument("--checkpoint", default=None,
+                   help="JSON-lines file: each finished cell is appended; cells already in it are not re-run "
+                        "(resume a stopped map; the runs are deterministic)")
+    p.add_argument("--reverse", action="store_true",
+                   help="run the cells in reverse order (two processes sharing one --checkpoint split a map)")
     p.add_argument("--j-max", type=float, default=200.0, help="N·s, upper end of the push bisection")
     p.add_argument("--steps", type=int, default=7, help="halvings of the push bisection")
     p.add_argument("--push-heights", default=None,
@@ -250,6 +286,8 @@ def main(argv=None):
                "t_final": a.t_final, "h": a.h, "bisection": {"j_max_Ns": a.j_max, "steps": a.steps},
                "impulse_energy_identity_max_rel_error": max(impulse_energy_error(body, z) for z in heights),
                **provenance(argv)}
+        if a.merge and a.out:
+            out = merge_push(a.out, out)
         for cfg in a.configs.split(","):
             name, tau = cfg.split(":")
             curve = [largest_push(a.model, name, float(tau), z, a.t_final, a.h, lim, a.j_max, a.steps)
@@ -291,13 +329,25 @@ def main(argv=None):
         cells = [(i, j) for i in range(a.grid) for j in range(a.grid)]
         mirror = {c: (a.grid - 1 - c[0], a.grid - 1 - c[1]) for c in cells}
         todo = [c for c in cells if not symmetric or c <= mirror[c]]
-        jobs = [(a.model, name, tau, [th[i], th[j], 0.0, 0.0], a.t_final, a.h, lim) for i, j in todo]
+        if ref is not None:  # the reference's cells first (they decide the fraction)
+            todo.sort(key=lambda c: not ref[c])
+        if a.reverse:
+            todo.reverse()
+        done = {}
+        if a.checkpoint:
+            done = {c: rec for c, rec in read_checkpoint(a.checkpoint, cfg).items() if c in todo}
+        left = [c for c in todo if c not in done]
+        jobs = [(a.model, name, tau, [th[i], th[j], 0.0, 0.0], a.t_final, a.h, lim) for i, j in left]
         t0 = time.time()
         if a.workers > 1:
             with ProcessPoolExecutor(a.workers) as ex:
-                done = dict(zip(todo, ex.map(_cell, jobs)))
+                for c, rec in zip(left, ex.map(_cell, jobs)):
+                    done[c] = rec
+                    append_checkpoint(a.checkpoint, cfg, c, rec)
         else:
-            done = dict(zip(todo, (_cell(j) for j in jobs)))
+            for c, job in zip(left, jobs):
+                done[c] = _cell(job)
+                append_checkpoint(a.checkpoint, cfg, c, done[c])
         res = [done[c] if c in done else done[mirror[c]] for c in cells]
         dyn = np.array([r["outcome"] == G.STABILIZED for r in res]).reshape(a.grid, a.grid)
         feas = np.array([r["feasible"] for r in res]).reshape(a.grid, a.grid)
@@ -307,7 +357,10 @@ def main(argv=None):
                  "cells": res, "runs_with_soft_fallback": int(sum(r["soft"] > 0 for r in res)),
                  "feasible_runs_with_soft_fallback": int(sum(r["soft"] > 0 and r["feasible"] for r in res)),
                  "runs_with_tail_fallback": int(sum(r["tail"] > 0 for r in res)),
-                 "wall_time_s": time.time() - t0, "runs": len(todo), **provenance(argv)}
+                 # resumed from a checkpoint: the sum of the cells' own wall times (a serial
+                 # run's wall time; with several processes each cell's is inflated by the others)
+                 "wall_time_s": time.time() - t0 if len(left) == len(todo) else float(sum(done[c]["wall_s"] for c in todo)),
+                 "runs": len(todo), "cells_from_checkpoint": len(todo) - len(left), **provenance(argv)}
         line = f"{a.model} {name:14s} tau={tau:.2f}s  feasible {feas.sum():3d}/{a.grid**2}"
         if ref is not None:
             entry["fraction_of_reference"] = float((feas & ref).sum() / max(ref.sum(), 1))
