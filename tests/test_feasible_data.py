@@ -355,10 +355,14 @@ def test_section_lists_every_combination_and_marks_the_missing(tmp_path):
             assert NOT_MEASURED in ln, ln
     assert f"subject-prisms: {NOT_MEASURED} on this grid" in md
     assert f"subject-prisms: largest push {NOT_MEASURED}" in md
-    # with the real data directory the wider bracket is read: 107 N·s on [0, 128] at 0.46 m
+    # with the real data directory the wider bracket is read: the value the legs file
+    # stores (on [0, 128] N·s at 0.46 m), not the narrow bracket's top
+    wide = json.load(open(DATA_DIR / f"push-{BODY}-legs-contact-mpc.json"))
+    j_wide = wide["largest_push_Ns"]["contact-mpc:0"][0]
+    assert j_wide > 64 and wide["bisection"]["j_max_Ns"] == 128
     full = Document("t")
     feasible_control_section(full, feasible_findings(recheck=None))
-    assert "| `contact-mpc:0` | 107 (on [0, 128]) |" in full.markdown()
+    assert f"| `contact-mpc:0` | {j_wide:.0f} (on [0, 128]) |" in full.markdown()
     assert "≥ 63" not in full.markdown()  # the narrow bracket's top is not shown where the wide one found the edge
     # the plain LQR with 150 ms delay: every halving failed, the edge is below 1 N·s
     assert "| `lqr:0.15` | < 1 | < 1 | < 1 | < 1 |" in full.markdown()
