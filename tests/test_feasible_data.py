@@ -29,7 +29,7 @@ from bench_feasible import impulse_energy_error, push_velocity  # noqa: E402
 BODY = "thesis-case2"
 BASINS = DATA_DIR / f"basins-{BODY}-{GRID}x{GRID}.json"
 #: configurations re-run here (mpc's runs cost 20–40 s each: the report's data cover it)
-CONFIGS = ("lqr:0", "lqr:0.15", "lqr-predictor:0.15", "contact-mpc:0")
+CONFIGS = ("lqr:0", "lqr:0.15", "lqr-predictor:0.15", "contact-mpc:0", "contact-mpc:0.15")
 
 
 @pytest.fixture(scope="module")
