@@ -243,7 +243,7 @@ def test_merge_refuses_a_map_on_other_limits(tmp_path):
         merged_results(BODY, GRID, tmp_path)
 
 
-@pytest.mark.parametrize("config", ["lqr:0", "lqr-predictor:0.15"])
+@pytest.mark.parametrize("config", ["lqr:0", "lqr-predictor:0.15", "contact-mpc:0"])
 def test_subject_prisms_cells_still_agree(config):
     """subject-prisms: a recorded feasible recovery and a recorded failure of ``config``
     (the ones farthest from upright), and the MIRROR image of the recovered one, re-run live
