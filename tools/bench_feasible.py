@@ -20,20 +20,26 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
 import numpy as np
 
-import balance_pin as bp
 from balance_pin import glossary as G
 from balance_pin.dynamics import coordinates as coords
-from balance_pin.dynamics.forces import ankle_height, feasibility, floor_forces
-from balance_pin.io import atomic_write
+from balance_pin.dynamics.forces import feasibility, floor_forces
 from balance_pin.report.feasible_findings import feasible_run, make_feasible_controller
+
+try:  # run as python tools/bench_feasible.py (from any folder): tools/ is sys.path[0]
+    import _common as C
+except ModuleNotFoundError as exc:  # imported as tools.bench_feasible or by file path
+    if exc.name != "_common":
+        raise
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import _common as C
 
 PERIOD = 0.02  # s, zero-order hold
 
@@ -135,7 +141,7 @@ def _cell(args):
     the loop finds settled and feasible is re-run through ``simulate`` and simulate's
     verdict is the one stored (``screen`` records the loop's)."""
     model_name, name, tau, x0, t_final, h, lim = args
-    model = bp.load(model_name, actuation="ankle+hip")
+    model = C.load_body(model_name)
     t0 = time.time()
     c = _make(model, name, tau, lim)
     t, X, U = delayed_loop(model, c, x0, tau, t_final, h, lim, stop_infeasible=True)
@@ -203,7 +209,7 @@ def impulse_energy_error(model, height, impulse=10.0):
 def largest_push(model_name, name, tau, height, t_final, h, lim, j_max=200.0, steps=7):
     """N·s: bisection on the impulse at ``height`` for the largest feasible recovery."""
     lo, hi = 0.0, j_max
-    model = bp.load(model_name, actuation="ankle+hip")
+    model = C.load_body(model_name)
     for _ in range(steps):
         mid = 0.5 * (lo + hi)
         x0 = push_velocity(model, height, mid)
@@ -243,29 +249,18 @@ def append_checkpoint(path, cfg, cell, rec):
             fh.write(json.dumps({"config": cfg, "cell": list(cell), "record": rec}) + "\n")
 
 
-def write_json(path, data):
-    """Write ``data`` as JSON to ``path`` atomically (replacing it)."""
-    atomic_write(path, lambda fh: json.dump(data, fh, indent=1), force=True)
-
-
 def provenance(argv):
     """Command, time and versions of a run (stored with its maps)."""
-    return {"command": "python tools/bench_feasible.py " + " ".join(argv if argv is not None else sys.argv[1:]),
-            "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "balance_pin": bp.__version__}
+    return C.provenance("bench_feasible.py", argv)
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--model", default="thesis-case2")
-    p.add_argument("--grid", type=int, default=21)
-    p.add_argument("--range", type=float, default=0.6, dest="range_")
-    p.add_argument("--torque-limit", default="150,150")
-    p.add_argument("--t-final", type=float, default=5.0)
+    p = C.parser(__doc__)
+    C.add_grid_arguments(p, out_help="JSON of the maps (or of the push curves with --push-heights)")
     p.add_argument("--h", type=float, default=0.005)
     p.add_argument("--configs", default="lqr:0,mpc:0,contact-mpc:0,lqr:0.15,lqr-predictor:0.15,contact-mpc:0.15")
     p.add_argument("--reference", default=None, help="JSON from tools/reference_set.py on the same grid")
     p.add_argument("--workers", type=int, default=1)
-    p.add_argument("--out", default=None)
     p.add_argument("--merge", action="store_true",
                    help="keep the other configurations already in --out (same model, grid or push heights, and limits)")
     p.add_argument("--checkpoint", default=None,
@@ -278,10 +273,10 @@ def main(argv=None):
     p.add_argument("--push-heights", default=None,
                    help="comma-separated heights (m above the ankle): measure the largest feasible push instead")
     a = p.parse_args(argv)
-    lim = [float(s) for s in a.torque_limit.split(",")]
+    lim = a.torque_limit
     if a.push_heights:
         heights = [float(z) for z in a.push_heights.split(",")]
-        body = bp.load(a.model, actuation="ankle+hip")
+        body = C.load_body(a.model)
         out = {"model": a.model, "torque_limit": lim, "heights_m": heights, "largest_push_Ns": {},
                "t_final": a.t_final, "h": a.h, "bisection": {"j_max_Ns": a.j_max, "steps": a.steps},
                "impulse_energy_identity_max_rel_error": max(impulse_energy_error(body, z) for z in heights),
@@ -296,9 +291,9 @@ def main(argv=None):
             print(f"{a.model} {cfg:20s} " + "  ".join(f"{z:.2f} m: {j:5.1f} N·s" for z, j in zip(heights, curve)),
                   flush=True)
             if a.out:
-                write_json(a.out, out)
+                C.write_json(a.out, out)
         return
-    th = np.linspace(-a.range_, a.range_, a.grid)
+    th = C.grid_angles(a.grid, a.range_)
     ref = None
     if a.reference:
         with open(a.reference) as fh:
@@ -317,18 +312,14 @@ def main(argv=None):
             raise SystemExit(f"{a.out} has another model, grid or limits: not merged")
         out["results"] = old["results"]
         out["command"] = old.get("command", "") + " ; " + out["command"]
-    body = bp.load(a.model, actuation="ankle+hip")
-    lo, hi = body.spec.base_of_support
-    symmetric = lo == -hi and ankle_height(body) == 0.0 and body.plane_axes is not None
+    symmetric = C.is_mirror_symmetric(C.load_body(a.model))
     out["mirrored"] = bool(symmetric)
     for cfg in a.configs.split(","):
         name, tau = cfg.split(":")
         tau = float(tau)
         # a body symmetric under θ → −θ (base of support ±w/2) has the same outcome at
         # (θ1, θ2) and (−θ1, −θ2): run one of each pair
-        cells = [(i, j) for i in range(a.grid) for j in range(a.grid)]
-        mirror = {c: (a.grid - 1 - c[0], a.grid - 1 - c[1]) for c in cells}
-        todo = [c for c in cells if not symmetric or c <= mirror[c]]
+        cells, mirror, todo = C.grid_cells(a.grid, symmetric)
         if ref is not None:  # the reference's cells first (they decide the fraction)
             todo.sort(key=lambda c: not ref[c])
         if a.reverse:
@@ -370,7 +361,7 @@ def main(argv=None):
         print(line + f"  [{entry['wall_time_s']:.0f} s]", flush=True)
         out["results"][cfg] = entry
         if a.out:
-            write_json(a.out, out)
+            C.write_json(a.out, out)
 
 
 if __name__ == "__main__":

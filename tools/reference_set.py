@@ -31,19 +31,24 @@ Needs casadi (``pip install 'balance-pin[reference]'``).
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 import time
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-import balance_pin as bp
 from balance_pin import glossary as G
 from balance_pin.dynamics import coordinates as coords
 from balance_pin.dynamics.forces import ankle_height, floor_forces
-from balance_pin.io import atomic_write
+
+try:  # run as python tools/reference_set.py (from any folder): tools/ is sys.path[0]
+    import _common as C
+except ModuleNotFoundError as exc:  # imported as tools.reference_set or by file path
+    if exc.name != "_common":
+        raise
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import _common as C
 
 
 def chain_parameters(model):
@@ -217,16 +222,13 @@ def reference_grid(model, grid, range_, torque_limit, warm=True, log=None, **opt
     lower bound). A body symmetric under θ → −θ solves one cell of each mirror pair.
     """
     ref = Reference(model, torque_limit, **options)
-    th = np.linspace(-range_, range_, grid)
+    th = C.grid_angles(grid, range_)
     feas = np.zeros((grid, grid), bool)
     status = np.empty((grid, grid), object)
     how = np.full((grid, grid), "", object)
     iters = np.zeros((grid, grid), int)
-    lo, hi = model.spec.base_of_support
-    symmetric = lo == -hi and ankle_height(model) == 0.0  # same answer at (θ1, θ2) and (−θ1, −θ2)
-    cells = [(i, j) for i in range(grid) for j in range(grid)]
-    mirror = {c: (grid - 1 - c[0], grid - 1 - c[1]) for c in cells}
-    todo = [c for c in cells if not symmetric or c <= mirror[c]]
+    symmetric = C.is_mirror_symmetric(model)  # same answer at (θ1, θ2) and (−θ1, −θ2)
+    cells, mirror, todo = C.grid_cells(grid, symmetric)
     if warm:
         todo.sort(key=lambda c: (th[c[0]] ** 2 + th[c[1]] ** 2, c))
     traj = {}
@@ -266,37 +268,25 @@ def reference_grid(model, grid, range_, torque_limit, warm=True, log=None, **opt
                 wall_time_s=time.time() - t0, check_errors=ref.errors)
 
 
-def write_json(path, data):
-    """Write ``data`` as JSON to ``path`` atomically (replacing it)."""
-    atomic_write(path, lambda fh: json.dump(data, fh, indent=1), force=True)
-
-
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--model", default="thesis-case2")
-    p.add_argument("--grid", type=int, default=21)
-    p.add_argument("--range", type=float, default=0.6, dest="range_")
-    p.add_argument("--torque-limit", default="150,150")
-    p.add_argument("--t-final", type=float, default=5.0)
+    p = C.parser(__doc__)
+    C.add_grid_arguments(p, out_help="JSON of the reference set")
     p.add_argument("--intervals", type=int, default=50)
     p.add_argument("--cold", action="store_true", help="straight-line guess only, cells in grid order")
     p.add_argument("--verbose", action="store_true", help="one line per solved cell")
-    p.add_argument("--out", default=None)
     a = p.parse_args(argv)
-    model = bp.load(a.model, actuation="ankle+hip")
-    lim = [float(s) for s in a.torque_limit.split(",")]
+    model = C.load_body(a.model)
+    lim = a.torque_limit
     res = reference_grid(model, a.grid, a.range_, lim, warm=not a.cold, t_final=a.t_final, intervals=a.intervals,
                          log=(lambda s: print(s, flush=True)) if a.verbose else None)
     res.update(model=a.model, grid=a.grid, range=a.range_, torque_limit=lim, t_final=a.t_final,
                intervals=a.intervals, fraction=float(np.mean(res["feasible"])),
-               command="python tools/reference_set.py " + " ".join(argv if argv is not None else sys.argv[1:]),
-               created_utc=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), casadi=ca.__version__,
-               balance_pin=bp.__version__)
+               **C.provenance("reference_set.py", argv, casadi=ca.__version__))
     print(f"{a.model}: {int(np.sum(res['feasible']))}/{a.grid**2} starts feasible "
           f"({res['fraction']:.1%}), {res['solves']} cells solved, {res['wall_time_s']:.0f} s; "
           f"casadi-vs-pinocchio errors {res['check_errors']}")
     if a.out:
-        write_json(a.out, res)
+        C.write_json(a.out, res)
 
 
 if __name__ == "__main__":
