@@ -109,8 +109,8 @@ def test_nonlinear_controller_example(tmp_path, controller):
     (["--host", "somewhere"], "host must be an IP address (e.g. 127.0.0.1, 0.0.0.0, ::) or 'localhost', "
                               "got 'somewhere'"),
     (["--html", "missing/page.html"], "output folder missing does not exist (for the page missing/page.html)"),
-    (["--html", "."], "the HTML page needs a file name, got '.'"),
-    (["--html", "adir"], "adir is a directory; name the HTML file to write"),
+    (["--html", "."], "the HTML page: needs a file name, got '.'"),
+    (["--html", "adir"], "adir is a folder; name the file to write (for the page adir)"),
 ])
 def test_example_input_error_is_one_line(tmp_path, args, message):
     """Exit 2, one line naming the value, nothing simulated (no stdout), no file written."""

@@ -15,6 +15,7 @@ import subprocess
 import sys
 import textwrap
 import types
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -25,8 +26,8 @@ from hypothesis import strategies as st
 
 import balance_pin as bp
 from balance_pin.cli import main
-from balance_pin.errors import ParameterError, ShapeError, UnknownNameError
-from balance_pin.viewer import SceneLayout, Viewer, overlay_poses, play, to_html
+from balance_pin.errors import BalancePinError, ParameterError, ShapeError, UnknownNameError
+from balance_pin.viewer import SceneLayout, Viewer, check_page_path, overlay_poses, play, to_html
 from balance_pin.viewer.scene import FOOT_BREADTH_FRACTION, FOOT_LENGTH_FRACTION, grf_rotation
 from meshcat_page import assert_servers_stopped, page_animation, page_commands, tagged_meshcat_servers
 from planar_chain import LENGTHS, MASSES, ChainModel, relative, sway
@@ -225,6 +226,32 @@ def test_html_written_atomically_and_only_with_force(model, tmp_path):
     os.umask(umask)
     assert path.stat().st_mode & 0o777 == 0o666 & ~umask  # as a new file, not the temp file's 0600
     assert [p.name for p in tmp_path.iterdir()] == ["run.html"]  # no temp file left
+
+
+@pytest.mark.parametrize("name, error, message", [
+    (None, BalancePinError, "the HTML page: needs a file name, got ''"),
+    ("", BalancePinError, "the HTML page: needs a file name, got ''"),
+    (".", BalancePinError, "the HTML page: needs a file name, got '.'"),
+    ("adir", BalancePinError, "adir is a folder; name the file to write (for the page adir)"),
+    ("..", BalancePinError, ".. is a folder; name the file to write (for the HTML page)"),
+    ("missing/p.html", BalancePinError, "output folder missing does not exist (for the page missing/p.html)"),
+    ("/proc/p.html", BalancePinError, "output folder /proc is not writable (No such file or directory; "
+                                      "for the page /proc/p.html)"),
+    ("old.html", FileExistsError, "old.html exists; pass --force to overwrite"),
+])
+def test_page_path_checked_by_the_io_helper(tmp_path, monkeypatch, name, error, message):
+    """check_page_path is io.check_output_path naming "the page": every refusal is one
+    message (a ValueError subclass, or FileExistsError without force), and nothing is
+    written; with force an existing file is accepted, returned as a Path."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "adir").mkdir()
+    (tmp_path / "old.html").write_text("keep")
+    with pytest.raises(error) as exc:
+        check_page_path(name)
+    assert str(exc.value) == message
+    assert issubclass(BalancePinError, ValueError)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["adir", "old.html"]
+    assert check_page_path("old.html", force=True) == Path("old.html")
 
 
 @pytest.mark.parametrize("bad, error, match", [
@@ -582,7 +609,7 @@ def test_cli_view_host(capsys):
 
 
 @pytest.mark.parametrize("make, match", [
-    (lambda d: d, "is a directory"),
+    (lambda d: d, "is a folder"),
     (lambda d: d / "missing" / "p.html", "does not exist"),
     (lambda d: "/proc/p.html", "output folder /proc is not writable"),
 ])

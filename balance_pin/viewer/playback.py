@@ -16,15 +16,13 @@ for an n-joint chain (n = the model's ``pin_model.nq``, any n ≥ 1):
 from __future__ import annotations
 
 import html as _html
-import os
 import time
-from pathlib import Path
 
 import numpy as np
 
 from ..dynamics.coordinates import absolute_to_relative
-from ..errors import BalancePinError, ParameterError, ShapeError, check_range
-from ..io import atomic_write, probe_folder
+from ..errors import ParameterError, ShapeError, check_range
+from ..io import atomic_write, check_output_path
 from .server import DEFAULT_HOST
 from .visualizer import Viewer
 
@@ -132,34 +130,25 @@ def load_animation(viewer, result, *, fps=None, rate=1.0, play=True, loop=True, 
 
 
 def check_page_path(path, force=False):
-    """``path`` as a ``Path`` if a page can be written there, checked before any work.
+    """``path`` as a ``Path`` if a page can be written there, checked before any work
+    (:func:`balance_pin.io.check_output_path`, the messages naming "the page").
 
-    Raises ``FileExistsError`` for an existing file without ``force``, and
-    :class:`~balance_pin.errors.BalancePinError` (a ``ValueError``) for a directory, a
-    missing folder or one that cannot be written.
+    Raises
+    ------
+    FileExistsError
+        An existing file without ``force``.
+    BalancePinError
+        (a ``ValueError``) No file name, a folder, a missing folder or one that cannot be
+        written.
     """
-    path = Path(path)
-    if str(path) in ("", "."):
-        raise BalancePinError(f"the HTML page needs a file name, got {str(path)!r}")
-    if path.is_dir():
-        raise BalancePinError(f"{path} is a directory; name the HTML file to write")
-    if path.exists() and not force:
-        raise FileExistsError(f"{path} exists; pass --force to overwrite")
-    folder = path.parent
-    if not folder.is_dir():
-        raise BalancePinError(f"output folder {folder} does not exist (for the page {path})")
-    probe_folder(folder, f"the page {path}")  # the project's one writability test (io.py)
-    return path
+    named = str(path if path is not None else "").strip(". ")  # not a name: "", ".", None
+    return check_output_path(path, force, what=f"the page {path}" if named else "the HTML page")
 
 
 def _write_page(path, page, force):
-    """Write ``page`` atomically, readable as a newly created file would be (the temp
-    file behind the atomic write is private, mode 0600; a page is meant to be shared)."""
-    path = atomic_write(path, lambda f: f.write(page), force=force)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(path, 0o666 & ~umask)
-    return path
+    """Write ``page`` atomically (:func:`balance_pin.io.atomic_write`: readable as a newly
+    created file would be, not the private mode of its temp file)."""
+    return atomic_write(path, lambda f: f.write(page), force=force)
 
 
 def _titled(page, model, outcome=None):
