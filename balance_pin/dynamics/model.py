@@ -390,7 +390,9 @@ class BalanceModel:
         self.urdf = urdf
         self.plane_axes = _plane_axes(pin_model)
         self._K_spring, self._D_spring = self._spring_matrices()
-        self.passive_moments, self._exp = self._exponential_terms()
+        self.passive_moments, exp = self._exponential_terms()
+        #: ((j, (k1, k2, k3, k4)), ...) of the joints with an exponential passive moment
+        self._exp = () if exp is None else tuple((j, c) for j, c in enumerate(exp) if c is not None)
 
     def _check_limits(self, limits):
         if limits is None:
@@ -501,13 +503,9 @@ class BalanceModel:
         (:attr:`PassiveElements.joint_exponential` and the cited ones of
         ``ankle_spring``/``hip_spring = 'exponential'``, :attr:`passive_moments`)."""
         tau = -self._K_spring @ q - self._D_spring @ v
-        exp = self._exp
-        if exp is not None:
-            q = np.asarray(q, float)
-            for j, c in enumerate(exp):
-                if c is not None:
-                    k1, k2, k3, k4 = c
-                    tau[j] += -k1 * (np.exp(k2 * q[j]) - 1.0) + k3 * (np.exp(-k4 * q[j]) - 1.0)
+        q = np.asarray(q, float)
+        for j, (k1, k2, k3, k4) in self._exp:
+            tau[j] += -k1 * (np.exp(k2 * q[j]) - 1.0) + k3 * (np.exp(-k4 * q[j]) - 1.0)
         return tau
 
     def spring_jacobian(self, q, v):
@@ -515,13 +513,9 @@ class BalanceModel:
         each shape (nv, nv), relative coordinates, at (q, v). The one source of the
         passive elements' Jacobian for the linearization and the MPC."""
         dq, dv = -self._K_spring.copy(), -self._D_spring.copy()
-        exp = self._exp
-        if exp is not None:
-            q = np.asarray(q, float)
-            for j, c in enumerate(exp):
-                if c is not None:
-                    k1, k2, k3, k4 = c
-                    dq[j, j] += -k1 * k2 * np.exp(k2 * q[j]) - k3 * k4 * np.exp(-k4 * q[j])
+        q = np.asarray(q, float)
+        for j, (k1, k2, k3, k4) in self._exp:
+            dq[j, j] += -k1 * k2 * np.exp(k2 * q[j]) - k3 * k4 * np.exp(-k4 * q[j])
         return dq, dv
 
     def input_torque(self, u):
@@ -597,14 +591,10 @@ class BalanceModel:
         e = float(pin.computePotentialEnergy(self.pin_model, self.data, q))
         if self.hip_spring in ("physical", "exponential") or self.spec.springs.joint_stiffness is not None:
             e += 0.5 * float(q @ np.diag(np.diag(self._K_spring)) @ q)
-        exp = self._exp
-        if exp is not None:
-            for j, c in enumerate(exp):
-                if c is not None:
-                    k1, k2, k3, k4 = c
-                    # a zero exponent makes its term's torque vanish, and its energy
-                    e += (k1 * (np.expm1(k2 * q[j]) / k2 - q[j]) if k2 > 0 else 0.0) \
-                        + (k3 * (np.expm1(-k4 * q[j]) / k4 + q[j]) if k4 > 0 else 0.0)
+        for j, (k1, k2, k3, k4) in self._exp:
+            # a zero exponent makes its term's torque vanish, and its energy
+            e += (k1 * (np.expm1(k2 * q[j]) / k2 - q[j]) if k2 > 0 else 0.0) \
+                + (k3 * (np.expm1(-k4 * q[j]) / k4 + q[j]) if k4 > 0 else 0.0)
         return e
 
     def center_of_mass(self, q):
