@@ -363,6 +363,7 @@ def test_section_lists_every_combination_and_marks_the_missing(tmp_path):
     full = Document("t")
     feasible_control_section(full, feasible_findings(recheck=None))
     assert f"| `contact-mpc:0` | {j_wide:.0f} (on [0, 128]) |" in full.markdown()
-    assert "≥ 63" not in full.markdown()  # the narrow bracket's top is not shown where the wide one found the edge
+    rows = [ln for ln in full.markdown().splitlines() if ln.startswith("| `contact-mpc:0` |")]
+    assert len(rows) == 2 and not any("≥" in r for r in rows)  # one per body: the narrow bracket's top is not shown where the wide one found the edge
     # the plain LQR with 150 ms delay: every halving failed, the edge is below 1 N·s
     assert "| `lqr:0.15` | < 1 | < 1 | < 1 | < 1 |" in full.markdown()
