@@ -4,10 +4,12 @@ The fast path reads the body's planar serial chain (N = 1…6 revolute joints
 about one axis) from its Pinocchio model (:func:`balance_pin.sim.chain.read_chain`:
 masses, centres of mass, inertias and joint placements straight from
 ``model.inertias`` and the joint placements; the model's linear passive elements
-from ``spring_jacobian``; its actuation matrix ``S``), accepts it only if its
+from ``spring_jacobian`` and its double-exponential passive moments from the
+coefficients ``spring_torque`` evaluates, :func:`balance_pin.sim.chain.exponential_coefficients`;
+its actuation matrix ``S``), accepts it only if its
 accelerations match ``pin.aba`` on random states, and then integrates the closed
 loop in a compiled (numba) kernel over thousands of runs in parallel. Models the
-fast path does not cover (not a planar serial chain, non-linear passive
+fast path does not cover (not a planar serial chain, other non-linear passive
 elements, or a mismatch with ``pin.aba``) fall back to ``pin.abaInParallel`` on a
 ``pin.ModelPool``. Both paths take the same RK4 step and fall-crossing
 interpolation (:mod:`balance_pin.sim.numerics`), and outcome codes are
@@ -171,8 +173,8 @@ class BatchDynamics:
                                  np.ascontiguousarray(v.T), np.ascontiguousarray(tau.T)).reshape(n, len(q)).T.copy()
 
     def _spring(self, q, v):
-        if self.chain is not None:  # linear passive elements were read
-            return -q @ self.chain.K_spring.T - v @ self.chain.D_spring.T
+        if self.chain is not None:  # the linear and exponential passive elements were read
+            return ch.passive_torque(self.chain, q, v)
         return np.array([self.model.spring_torque(qi, vi) for qi, vi in zip(q, v)]).reshape(q.shape)
 
 
@@ -186,13 +188,15 @@ class BatchResult:
         Initial state and state at the end of each run (ABSOLUTE (θ, θ̇) in rad,
         rad/s); a run that fell or whose rate reached ``diverge_rate`` ends at the
         crossing (interpolated inside its last step), one whose state became
-        non-finite at that state.
+        non-finite at that (non-finite) state.
     outcome : ndarray of int8, shape (N,)
         Code of :data:`balance_pin.glossary.LABEL_CODE` (index into :data:`BASIN_LABELS`).
     event_time : ndarray, shape (N,)
         Time of the fall or of reaching ``diverge_rate`` (crossing interpolated
-        inside the step), or of the start of the step that became non-finite (s);
-        NaN otherwise.
+        inside the step), or, for a step that became non-finite, of its first RK4
+        stage with a non-finite derivative (t, t + h/2 or t + h;
+        :func:`balance_pin.sim.numerics.nonfinite_stage_time`, as ``simulate``'s
+        'rk4'), s; NaN otherwise.
     steps : ndarray of int, shape (N,)
         Integration steps taken (runs that fall stop early).
     dt, t_final : float
@@ -400,7 +404,7 @@ def simulate_batch(model, x0, controller, options=None, *, dynamics=None, progre
         fmap = ch.floor_map(c, model) if feasibility else np.zeros(8)
         for s in range(0, N, chunk):
             sl = slice(s, min(N, s + chunk))
-            kernels.closed_loop_batch(x_rel[sl], c.geom, c.gravity, c.S, c.K_spring, c.D_spring, *fbk,
+            kernels.closed_loop_batch(x_rel[sl], c.geom, c.gravity, c.S, c.K_spring, c.D_spring, c.E_spring, *fbk,
                                       st, sh, se, upd, first, hold, opts.fall_limit, opts.settle_angle,
                                       opts.settle_rate, opts.diverge_rate, opts.delay, bool(feasibility), fmap,
                                       fpar, cap, out_x[sl], code[sl], steps[sl], event[sl], viol[sl])
@@ -496,8 +500,9 @@ def _closed_loop_pool(dyn, x_rel, K, x_eq, u_eq, lim, schedule, hold, opts, chec
         elif hold:
             _pool_judge(dyn, se[k - 1], xa_, u_held[active], active, ok, fpar, cap, viol)
         args = (dyn, K, x_eq, u_eq, lim, u_held[active] if hold else None)
+        work = np.empty((5,) + xa_.shape)
         with np.errstate(invalid="ignore", over="ignore"):
-            xn = numerics.rk4_step(_pool_rhs, st[k], xa_, sh[k], args)
+            xn = numerics.rk4_step(_pool_rhs, st[k], xa_, sh[k], args, work)
             bad = ~np.all(np.isfinite(xn), axis=1)
             th0, th1 = xa_[:, :n] @ Tn.T, xn[:, :n] @ Tn.T
             w0, w1 = xa_[:, n:] @ Tn.T, xn[:, n:] @ Tn.T
@@ -517,7 +522,8 @@ def _closed_loop_pool(dyn, x_rel, K, x_eq, u_eq, lim, schedule, hold, opts, chec
             rr = active[r:r + 1]
             _pool_judge(dyn, event[active[r]], xn[r:r + 1], applied(xn[r:r + 1], rr), rr, ok, fpar, cap, viol)
         code[active[bad]] = DIVERGED_CODE
-        event[active[bad]] = st[k]
+        for r in np.flatnonzero(bad):  # the step's first non-finite stage, as the kernel
+            event[active[r]] = numerics.nonfinite_stage_time(work[:, r], 2 * n, st[k], sh[k])
         x[active] = xn
         if stop.any():
             steps[active[stop]] = k + 1

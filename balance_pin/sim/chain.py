@@ -52,7 +52,8 @@ import pinocchio as pin
 
 from .numerics import history_state_into
 
-__all__ = ["PlanarChain", "read_chain", "chain_from_model", "spring_matrices", "aba_residual",
+__all__ = ["PlanarChain", "read_chain", "chain_from_model", "spring_matrices", "exponential_coefficients",
+           "exponential_torque", "passive_torque", "aba_residual",
            "mass_matrix", "bias_torque", "forward_dynamics", "pack_geometry", "forward_dynamics_into", "forward_dynamics_many",
            "joint_positions", "point_jacobian", "feedback", "closed_loop_rhs", "MAX_JOINTS",
            "ACCEPT_TOL", "floor_wrench_into", "floor_map", "wrench_residual", "no_history"]
@@ -98,6 +99,10 @@ class PlanarChain:
         Linear passive elements τ = -K_spring q - D_spring v (N·m/rad, N·m·s/rad).
     S : ndarray, shape (n, nu)
         Actuation matrix: joint torque = S u.
+    E_spring : ndarray, shape (n, 4)
+        Exponential passive moments per joint, (k1 N·m, k2 1/rad, k3 N·m, k4 1/rad):
+        τ_j += -k1 (exp(k2 q_j) - 1) + k3 (exp(-k4 q_j) - 1) on the RELATIVE angle q_j
+        (:func:`exponential_torque`); a row of zeros: none.
     """
 
     n: int
@@ -113,6 +118,11 @@ class PlanarChain:
     K_spring: np.ndarray
     D_spring: np.ndarray
     S: np.ndarray
+    E_spring: np.ndarray = None
+
+    def __post_init__(self):
+        if self.E_spring is None:
+            object.__setattr__(self, "E_spring", np.zeros((self.n, 4)))
 
     @property
     def geom(self):
@@ -166,7 +176,7 @@ def _plane_basis(axis, gravity):
     return np.array([e1, e2, n])
 
 
-def read_chain(pin_model, S=None, K_spring=None, D_spring=None):
+def read_chain(pin_model, S=None, K_spring=None, D_spring=None, E_spring=None):
     """Read the planar-chain parameters of a Pinocchio model.
 
     Parameters
@@ -178,6 +188,9 @@ def read_chain(pin_model, S=None, K_spring=None, D_spring=None):
         Actuation matrix (default identity).
     K_spring, D_spring : array_like, shape (N, N), optional
         Linear passive elements τ = -K q - D v (default none).
+    E_spring : array_like, shape (N, 4), optional
+        Exponential passive moments (k1, k2, k3, k4) per joint, zeros: none
+        (:attr:`PlanarChain.E_spring`; default none).
 
     Returns
     -------
@@ -237,24 +250,77 @@ def read_chain(pin_model, S=None, K_spring=None, D_spring=None):
         return None, f"actuation matrix S has {S.shape[0]} rows, the chain {n} joints"
     K = np.zeros((n, n)) if K_spring is None else np.asarray(K_spring, float).reshape(n, n)
     D = np.zeros((n, n)) if D_spring is None else np.asarray(D_spring, float).reshape(n, n)
+    E = np.zeros((n, 4)) if E_spring is None else np.ascontiguousarray(np.asarray(E_spring, float).reshape(n, 4))
     arm = np.asarray(pin_model.armature, float).copy() if len(pin_model.armature) == n else np.zeros(n)
     g2 = basis[:2] @ np.asarray(pin_model.gravity.linear, float)
     return PlanarChain(n=n, sign=sign, mass=mass, com=com, inertia=inertia, next_joint=nxt, armature=arm,
                        gravity=g2, basis=basis, origin=origin, K_spring=K, D_spring=D,
-                       S=np.ascontiguousarray(S)), ""
+                       S=np.ascontiguousarray(S), E_spring=E), ""
 
 
-def spring_matrices(model, n):
-    """(K, D) with ``model.spring_torque(q, v) = -K q - D v``, from the model's own
-    ``spring_jacobian`` (at zero), or None if the passive elements are not linear
-    (checked on random states, and zero torque at q = v = 0)."""
+def exponential_coefficients(model, n):
+    """The model's exponential passive moments as an (n, 4) array of (k1 N·m, k2 1/rad,
+    k3 N·m, k4 1/rad) per joint, zeros where a joint has none: read from the
+    coefficients ``model.spring_torque`` itself evaluates (``BalanceModel._exp``, a
+    length-n tuple of None or (k1, k2, k3, k4)), the one source of them. None if the
+    model has no such coefficients or they are not that shape."""
+    exp = getattr(model, "_exp", None)
+    E = np.zeros((n, 4))
+    if exp is None:
+        return E
+    try:
+        if len(exp) != n:
+            return None
+        for j, c in enumerate(exp):
+            if c is not None:
+                E[j] = np.asarray(c, float).reshape(4)
+    except (TypeError, ValueError):
+        return None
+    return E
+
+
+def exponential_torque(k1, k2, k3, k4, q):
+    """The double-exponential passive moment -k1 (exp(k2 q) - 1) + k3 (exp(-k4 q) - 1),
+    N·m, at the RELATIVE joint angle q (rad; a scalar, or an array elementwise): the
+    formula of ``BalanceModel.spring_torque``, written here once for the chain's
+    engines (numba compiles this function object; numpy evaluates it on arrays)."""
+    return -k1 * (np.exp(k2 * q) - 1.0) + k3 * (np.exp(-k4 * q) - 1.0)
+
+
+def passive_torque(chain, q, v):
+    """The chain's passive joint torque, N·m, shape (N, n), for RELATIVE q, v (N, n):
+    -K q - D v plus the exponential moments (:attr:`PlanarChain.E_spring`), the
+    arithmetic of :func:`closed_loop_rhs`."""
+    q = np.atleast_2d(np.asarray(q, float))
+    v = np.atleast_2d(np.asarray(v, float))
+    tau = -q @ chain.K_spring.T - v @ chain.D_spring.T
+    E = chain.E_spring
+    for j in range(chain.n):
+        if E[j, 0] != 0.0 or E[j, 2] != 0.0:
+            tau[:, j] += exponential_torque(E[j, 0], E[j, 1], E[j, 2], E[j, 3], q[:, j])
+    return tau
+
+
+def spring_matrices(model, n, E=None):
+    """(K, D) with ``model.spring_torque(q, v) = -K q - D v`` plus the exponential
+    moments ``E`` ((n, 4), :func:`exponential_coefficients`; default none), from the
+    model's own ``spring_jacobian`` at zero (less the exponentials' stiffness there,
+    k1 k2 + k3 k4), or None if the rest of the passive elements is not linear (checked
+    against ``model.spring_torque`` on random states, |q| < 1 rad, |v| < 5 rad/s, to
+    1e-12 relative, and zero torque at q = v = 0)."""
+    E = np.zeros((n, 4)) if E is None else np.asarray(E, float)
     z = np.zeros(n)
     jac = getattr(model, "spring_jacobian", None)
     if callable(jac):
         dq, dv = jac(z, z)
         K, D = -np.asarray(dq, float), -np.asarray(dv, float)
+        if K.shape == (n, n):
+            K = K.copy()
+            for j in range(n):
+                if E[j, 0] != 0.0 or E[j, 2] != 0.0:
+                    K[j, j] -= E[j, 0] * E[j, 1] + E[j, 2] * E[j, 3]
     else:  # columns of the torque at unit vectors
-        K = -np.column_stack([model.spring_torque(e, z) for e in np.eye(n)])
+        K = -np.column_stack([model.spring_torque(e, z) - _exp_row(E, e) for e in np.eye(n)])
         D = -np.column_stack([model.spring_torque(z, e) for e in np.eye(n)])
     if K.shape != (n, n) or D.shape != (n, n):
         return None
@@ -262,25 +328,39 @@ def spring_matrices(model, n):
         return None
     rng = np.random.default_rng(1)
     for _ in range(8):
-        q, v = rng.uniform(-2, 2, n), rng.uniform(-5, 5, n)
-        if not np.allclose(model.spring_torque(q, v), -K @ q - D @ v, rtol=1e-12, atol=1e-12):
+        q, v = rng.uniform(-1, 1, n), rng.uniform(-5, 5, n)
+        if not np.allclose(model.spring_torque(q, v), -K @ q - D @ v + _exp_row(E, q), rtol=1e-12, atol=1e-12,
+                           equal_nan=True):
             return None
     return K, D
 
 
+def _exp_row(E, q):
+    """The exponential moments of E (n, 4) at one q (n,), N·m."""
+    out = np.zeros(len(q))
+    for j in range(len(q)):
+        if E[j, 0] != 0.0 or E[j, 2] != 0.0:
+            out[j] = exponential_torque(E[j, 0], E[j, 1], E[j, 2], E[j, 3], q[j])
+    return out
+
+
 def chain_from_model(model):
     """The :class:`PlanarChain` of a BalanceModel-like object (``pin_model``, ``S``,
-    ``spring_torque``, ``spring_jacobian``), or (None, reason)."""
+    ``spring_torque``, ``spring_jacobian``, the exponential coefficients of
+    :func:`exponential_coefficients`), or (None, reason)."""
     n = model.pin_model.nv
-    springs = spring_matrices(model, n)
+    E = exponential_coefficients(model, n)
+    springs = None if E is None else spring_matrices(model, n, E)
     if springs is None:
-        return None, "the passive elements are not linear spring-dampers"
-    return read_chain(model.pin_model, model.S, *springs)
+        return None, "the passive elements are not linear spring-dampers plus the model's exponential moments"
+    return read_chain(model.pin_model, model.S, *springs, E_spring=E)
 
 
 def aba_residual(chain, model, n_check=32, seed=0):
     """max |q̈ - q̈_aba| / (1 + |q̈_aba|) over random states (|q| < π rad, |v| < 10 rad/s,
-    |u| < 100 N·m), with τ = S u + ``model.spring_torque(q, v)`` for ``pin.aba``."""
+    |u| < 100 N·m), with τ = S u + ``model.spring_torque(q, v)`` for ``pin.aba``; at a
+    state where ``pin.aba`` is non-finite (an exponential moment overflowed) the chain's
+    acceleration must be non-finite too (else inf)."""
     pm, data = model.pin_model, model.pin_model.createData()
     rng = np.random.default_rng(seed)
     n = chain.n
@@ -290,9 +370,14 @@ def aba_residual(chain, model, n_check=32, seed=0):
     tau = u @ chain.S.T
     ref = np.array([pin.aba(pm, data, q[i], v[i], tau[i] + model.spring_torque(q[i], v[i]))
                     for i in range(n_check)])
-    tau_all = tau - q @ chain.K_spring.T - v @ chain.D_spring.T
+    tau_all = tau + passive_torque(chain, q, v)
     acc = forward_dynamics_many(chain.geom, chain.gravity, q, v, tau_all)
-    res = float(np.max(np.abs(acc - ref) / (1 + np.abs(ref))))
+    # a steep exponential moment may overflow at some of these states: there both must
+    # be non-finite, and the rest must agree
+    fin = np.all(np.isfinite(ref), axis=1)
+    if not fin.any() or np.any(np.all(np.isfinite(acc[~fin]), axis=1)):
+        return math.inf
+    res = float(np.max(np.abs(acc[fin] - ref[fin]) / (1 + np.abs(ref[fin]))))
     return res if math.isfinite(res) else math.inf
 
 
@@ -626,7 +711,10 @@ def closed_loop_rhs(t, x, args, out):
     written into ``out`` (2n,) (the in-place form :func:`numerics.rk4_step_into` takes).
 
     ``args`` = (geom, gravity, S, K_spring, D_spring, Kfb, x_eq, u_eq, lim, hold,
-    u_held, tau_ext, pushes, P, W, M, tau, u, hist): the input is ``u_held`` (nu,)
+    u_held, tau_ext, pushes, P, W, M, tau, u, hist, E_spring): the passive torque is
+    -K_spring q - D_spring v plus, on each joint j whose row of E_spring (n, 4) is not
+    zero, the exponential moment :func:`exponential_torque` of (k1, k2, k3, k4) =
+    E_spring[j] at the RELATIVE q_j (:attr:`PlanarChain.E_spring`); the input is ``u_held`` (nu,)
     when ``hold`` is nonzero, else :func:`feedback` at x (into ``u``), or with a
     delay at the state x(t − τ) of the run's history; ``tau_ext`` (n,) is a
     constant external joint torque; ``pushes`` (k, 6) rows (link, point_x,
@@ -639,7 +727,7 @@ def closed_loop_rhs(t, x, args, out):
     (2n,); τ = 0 (:func:`no_history`): no delay. ``t`` only locates x(t − τ)
     (time-varying inputs are set per segment by the caller).
     """
-    geom, gravity, S, Ks, Ds, Kfb, x_eq, u_eq, lim, hold, u_held, tau_ext, pushes, P, W, M, tau, u, hist = args
+    geom, gravity, S, Ks, Ds, Kfb, x_eq, u_eq, lim, hold, u_held, tau_ext, pushes, P, W, M, tau, u, hist, Es = args
     n = geom.shape[0] if NJ == 0 else NJ
     if hold != 0:
         for j in range(u.shape[0]):
@@ -654,6 +742,8 @@ def closed_loop_rhs(t, x, args, out):
         acc = tau_ext[i]
         for j in range(n):
             acc -= Ks[i, j] * x[j] + Ds[i, j] * x[n + j]
+        if Es[i, 0] != 0.0 or Es[i, 2] != 0.0:
+            acc += exponential_torque(Es[i, 0], Es[i, 1], Es[i, 2], Es[i, 3], x[i])
         for j in range(S.shape[1]):
             acc += S[i, j] * u[j]
         tau[i] = acc

@@ -15,7 +15,9 @@ floor wrench (:func:`balance_pin.sim.chain.floor_wrench_into`) and constraint ma
 :class:`~balance_pin.sim.result.SimulationResult` as for its other integrators.
 
 It covers what the kernel computes: linear state feedback (``lqr``, ``none``: anything
-whose ``linear_feedback()`` answers), the model's linear passive elements, torque
+whose ``linear_feedback()`` answers), the model's linear passive elements and its
+double-exponential passive moments (``BalanceModel.spring_torque``'s coefficients,
+:attr:`balance_pin.sim.chain.PlanarChain.E_spring`), torque
 saturation, continuous or zero-order-hold control, the neural delay (the cubic Hermite
 history of the step nodes, x0 before t = 0, as the 'rk4' integrator), torque pulses and
 pushes (mapped to joint torques by the point Jacobian of the chain's geometry).
@@ -47,7 +49,8 @@ from .feedback import LinearFeedback, linear_feedback
 __all__ = ["CompiledRun", "run_compiled", "eligible", "dynamics_for", "COMPILED_WORKS_FOR"]
 
 #: What the compiled path runs (for error messages).
-COMPILED_WORKS_FOR = ("linear state feedback (lqr, none), linear passive springs, saturation, "
+COMPILED_WORKS_FOR = ("linear state feedback (lqr, none), linear passive springs and the model's "
+                      "double-exponential passive moments, saturation, "
                       "continuous or zero-order-hold control, delay, torque pulses and pushes")
 
 
@@ -147,7 +150,8 @@ def eligible(model, controller, options):
     """(True, '') if the compiled path runs this case, else (False, the reason): the
     controller must be a linear state feedback (``linear_feedback()``) or None, the
     options not ``linear``, and the model a planar chain with linear passive elements
-    that the batch engine accepts (with floor forces: a BalanceModel)."""
+    (plus its exponential passive moments) that the batch engine accepts (with floor
+    forces: a BalanceModel)."""
     if options.linear:
         return False, "linear=True simulates the linearization (the compiled path runs the nonlinear chain)"
     if controller is not None and linear_feedback(controller) is None:
@@ -291,7 +295,7 @@ def run_compiled(model, controller, x0, options, dist):
     from . import kernels  # numba: loaded only where the compiled path runs
 
     code, _, event = kernels.closed_loop_run(
-        np.ascontiguousarray(body.Pinv @ x0), c.geom, c.gravity, c.S, c.K_spring, c.D_spring, K,
+        np.ascontiguousarray(body.Pinv @ x0), c.geom, c.gravity, c.S, c.K_spring, c.D_spring, c.E_spring, K,
         np.asarray(fb.x_eq, float).reshape(2 * n), np.asarray(fb.u_eq, float).reshape(nu),
         options.torque_limits(nu), st, sh, se, upd, first, 1 if zoh else 0, options.fall_limit,
         options.diverge_rate, options.delay, True, body.fmap, fpar, cap, pushes, pert, rec, out_x, viol)
@@ -316,7 +320,7 @@ def run_compiled(model, controller, x0, options, dist):
             outcome = G.FELL if i < n else G.DIVERGED
             unit = "rad" if i < n else "rad/s"
             message = f"|{G.state_names(n)[i]}| reached {lim[i]:g} {unit} at t = {event_time:g} s"
-        else:  # the state became non-finite inside the step starting at event_time
+        else:  # the state became non-finite: event_time is the step's first non-finite stage
             outcome = G.DIVERGED
             message = f"non-finite dynamics at t = {event_time:g} s"
     s = absolute(sm, ns)

@@ -117,12 +117,14 @@ def _dynamics(nrt, inline="never", n=0):
     ns.forward_dynamics_into = cf(c.forward_dynamics_into, inline, nrt=nrt, _lagrange_into=ns._lagrange_into,
                                   _solve_into=ns._solve_into)
     ns.feedback = cf(c.feedback, inline, nrt=nrt)
+    ns.exponential_torque = cf(c.exponential_torque, inline, nrt=nrt)
     ns.hermite_into = cf(_numerics.hermite_into, inline, nrt=nrt)
     ns.history_state_into = cf(_numerics.history_state_into, inline, nrt=nrt, hermite_into=ns.hermite_into)
     ns.closed_loop_rhs = cf(c.closed_loop_rhs, inline, nrt=nrt, feedback=ns.feedback,
                                    joint_positions=ns.joint_positions, _push_torque_into=ns._push_torque_into,
                                    forward_dynamics_into=ns.forward_dynamics_into,
-                                   history_state_into=ns.history_state_into)
+                                   history_state_into=ns.history_state_into,
+                                   exponential_torque=ns.exponential_torque)
     ns.floor_wrench_into = cf(c.floor_wrench_into, inline, nrt=nrt, joint_positions=ns.joint_positions)
     return ns
 
@@ -136,6 +138,7 @@ _compiled_any = _compiled
 rk4_step_into = _compiled(_numerics.rk4_step_into, inline="always")
 _rk4_step_into_nonrt = _compiled(_numerics.rk4_step_into, inline="always", nrt=False)
 crossing_fraction = _compiled(_numerics.crossing_fraction)
+_nonfinite_stage_time_nonrt = _compiled(_numerics.nonfinite_stage_time, nrt=False)
 _crossing_fraction_nonrt = _compiled(_numerics.crossing_fraction, nrt=False)
 settled = _compiled(_numerics.settled)
 _d = _dynamics(True)
@@ -390,8 +393,8 @@ def _run_schedule(x, xn, st, sh, se, upd, first, args, n, fall_limit, diverge_ra
                         _sample_into(event, b, fbuf, n, u_now, args, fmap, fpar, cap, wbuf, marg, viol, sm,
                                      sm_td, sm_com, ns)
                         ns += 1
-            else:
-                event = t
+            else:  # non-finite: the first stage of the step that met it, as simulate's rk4
+                event = _nonfinite_stage_time_nonrt(work, 2 * n, t, sh[k - 1])
             a, b = b, a
             flip = not flip
             break
@@ -459,7 +462,7 @@ def _no_rec(n, nu):
     return (off, np.zeros(1, np.bool_), tr, sm, np.zeros((0, n)), np.zeros((0, 2)), np.zeros(2, np.int64))
 
 
-def _closed_loop_batch_kernel(x0, geom, gravity, S, Ks, Ds, Kfb, x_eq, u_eq, lim, st, sh, se, upd, first, hold,
+def _closed_loop_batch_kernel(x0, geom, gravity, S, Ks, Ds, Es, Kfb, x_eq, u_eq, lim, st, sh, se, upd, first, hold,
                       fall_limit, settle_angle, settle_rate, diverge_rate, delay, check, fmap, fpar, cap,
                       out_x, out_code, out_steps, out_event, out_viol):
     """RK4 runs from every row of x0 (N, 2n, relative) over the step schedule (st, sh,
@@ -468,8 +471,11 @@ def _closed_loop_batch_kernel(x0, geom, gravity, S, Ks, Ds, Kfb, x_eq, u_eq, lim
     τ (s) > 0: the feedback sees x(t − τ) (Hermite history, x0 before t = 0). Writes the
     final (relative) state, outcome code, steps taken and event time (s; NaN if none):
     a fall or a rate reaching ``diverge_rate`` is located inside its step (linear
-    interpolation) and the run ends there; a non-finite state ends it at the start of
-    its step. With ``check``, out_viol[r] = (time s, constraint index, amount) of the
+    interpolation) and the run ends there; a non-finite state ends it at the time of the
+    step's first RK4 stage whose derivative is non-finite (t, t + h/2 or t + h; the
+    step's start t if only the combination overflowed), as ``simulate``'s 'rk4'
+    (:func:`balance_pin.sim.numerics.nonfinite_stage_time`). Es (n, 4): the exponential
+    passive moments (:attr:`balance_pin.sim.chain.PlanarChain.E_spring`). With ``check``, out_viol[r] = (time s, constraint index, amount) of the
     first violated constraint (NaN, -1, NaN if none) on the instants of ``simulate``'s
     result.steps (see :func:`_run_schedule`)."""
     N = x0.shape[0]
@@ -484,7 +490,7 @@ def _closed_loop_batch_kernel(x0, geom, gravity, S, Ks, Ds, Kfb, x_eq, u_eq, lim
         hist = (delay, np.zeros(1, np.int64), np.empty(Kh + 1), np.empty(Kh + 1), np.empty((Kh + 1, 2 * n)),
                 np.empty((Kh + 1, 2 * n)), np.empty((Kh + 1, 2 * n)), np.empty(2 * n))
         args = (geom, gravity, S, Ks, Ds, Kfb, x_eq, u_eq, lim, hold, u_held, np.zeros(n), np.zeros((0, 6)),
-                np.empty((n, 5)), np.empty((n, 3)), np.empty((n, n)), np.empty(n), np.empty(nu), hist)
+                np.empty((n, 5)), np.empty((n, 3)), np.empty((n, n)), np.empty(n), np.empty(nu), hist, Es)
         work = np.empty((5, 2 * n))
         th0 = np.empty(n)
         w0 = np.empty(n)
@@ -506,7 +512,7 @@ def _closed_loop_batch_kernel(x0, geom, gravity, S, Ks, Ds, Kfb, x_eq, u_eq, lim
     return 0
 
 
-def _closed_loop_run_kernel(x0, geom, gravity, S, Ks, Ds, Kfb, x_eq, u_eq, lim, st, sh, se, upd, first, hold,
+def _closed_loop_run_kernel(x0, geom, gravity, S, Ks, Ds, Es, Kfb, x_eq, u_eq, lim, st, sh, se, upd, first, hold,
                             fall_limit, diverge_rate, delay, check, fmap, fpar, cap, pushes, pert, rec, out_x,
                             out_viol):
     """One run of ``simulate(..., integrator='compiled')``: :func:`_run_schedule` from the
@@ -525,7 +531,7 @@ def _closed_loop_run_kernel(x0, geom, gravity, S, Ks, Ds, Kfb, x_eq, u_eq, lim, 
     hist = (delay, np.zeros(1, np.int64), np.empty(Kh + 1), np.empty(Kh + 1), np.empty((Kh + 1, 2 * n)),
             np.empty((Kh + 1, 2 * n)), np.empty((Kh + 1, 2 * n)), np.empty(2 * n))
     args = (geom, gravity, S, Ks, Ds, Kfb, x_eq, u_eq, lim, hold, u_held, np.zeros(n), pushes.copy(),
-            np.empty((n, 5)), np.empty((n, 3)), np.empty((n, n)), np.empty(n), np.empty(nu), hist)
+            np.empty((n, 5)), np.empty((n, 3)), np.empty((n, n)), np.empty(n), np.empty(nu), hist, Es)
     work = np.empty((5, 2 * n))
     code, k, event = _run_schedule(x, xn, st, sh, se, upd, first, args, n, fall_limit, diverge_rate, work,
                                    np.empty(n), np.empty(n), np.empty(n), np.empty(n), check, fmap, fpar, cap,
@@ -553,7 +559,7 @@ def kernels_for(n):
     rhs_call = _compiled_any(_chain.closed_loop_rhs, "never", nrt=False, suffix=sfx + "_call", fastmath=True, NJ=n,
                              feedback=hot.feedback, joint_positions=hot.joint_positions,
                              _push_torque_into=hot._push_torque_into, forward_dynamics_into=hot.forward_dynamics_into,
-                             history_state_into=hot.history_state_into)
+                             history_state_into=hot.history_state_into, exponential_torque=hot.exponential_torque)
 
     def comp(f, nrt=False, parallel=False, inline="never", **callees):
         return _compiled_any(f, inline, nrt=nrt, suffix=sfx, parallel=parallel, fastmath=True, NJ=n, **callees)
@@ -597,8 +603,8 @@ def warm_up():
     """Compile (or load from the cache) the batch kernel on a tiny problem."""
     geom = _chain.pack_geometry([[1.0, 1.0, 0.1, 0.0, 0.5, 0.0, 0.0, 0.0]])
     g = np.array([0.0, -9.81])
-    args = (geom, g, np.ones((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 2)), np.zeros(2),
-            np.zeros(1), np.full(1, np.inf))
+    args = (geom, g, np.ones((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 4)), np.zeros((1, 2)),
+            np.zeros(2), np.zeros(1), np.full(1, np.inf))
     one = np.ones(1, np.bool_)
     closed_loop_batch(np.zeros((1, 2)), *args, np.zeros(1), np.full(1, 1e-3), np.full(1, 1e-3), one, one, 0,
                       1.0, 0.01, 0.05, 1e4, 0.0, True, np.array([-1.0, 0, 0, 0, 1, 0, 1, 0]),

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-__all__ = ["rk4_step", "rk4_step_into", "crossing_fraction", "settling_time", "settled", "hermite_into",
+__all__ = ["rk4_step", "rk4_step_into", "nonfinite_stage_time", "crossing_fraction", "settling_time", "settled", "hermite_into",
            "history_state_into", "sample_times", "merge_times", "member", "control_instants",
            "segment_edges", "segment_steps", "rk4_schedule", "fixed_step_run", "EPS_T"]
 
@@ -65,14 +65,33 @@ def _returning(t, x, fa, out):
     return out
 
 
-def rk4_step(f, t, x, h, args):
+def rk4_step(f, t, x, h, args, work=None):
     """One classical Runge–Kutta 4 step of ẋ = f(t, x, args) from (t, x), step h (s).
 
     ``f`` returns an array shaped like ``x``. Returns x(t + h) (a new array); the
-    arithmetic is :func:`rk4_step_into`'s.
+    arithmetic is :func:`rk4_step_into`'s. ``work`` (optional, shape (5,) + x.shape)
+    receives the stage derivatives (read by :func:`nonfinite_stage_time`).
     """
     x = np.asarray(x, dtype=float)
-    return rk4_step_into(_returning, t, x, h, (f, args), np.empty((5,) + x.shape), np.empty_like(x))
+    work = np.empty((5,) + x.shape) if work is None else work
+    return rk4_step_into(_returning, t, x, h, (f, args), work, np.empty_like(x))
+
+
+def nonfinite_stage_time(work, m, t, h):
+    """When an RK4 step (t, h) that ended non-finite met it: the time of its first stage
+    whose derivative (``work[0:4]`` of :func:`rk4_step_into`, each of length m) has a
+    non-finite entry, t, t + h/2, t + h/2 or t + h (s); t if every stage is finite
+    (only the step's combination overflowed). The one definition of a divergence's
+    event time for ``simulate``'s 'rk4', its compiled path and the batch engine."""
+    for s in range(4):
+        for i in range(m):
+            if not math.isfinite(work[s, i]):
+                if s == 0:
+                    return t
+                if s == 3:
+                    return t + h
+                return t + 0.5 * h
+    return t
 
 
 def crossing_fraction(before, after, limit):

@@ -402,6 +402,7 @@ class _Run:
         is_sample = numerics.member(self.samples, st)
         x = self.x0.copy()
         f_old = None
+        work = np.empty((5, 2 * n))  # the stage derivatives of the last step
         for k in range(st.size):
             t, h = float(st[k]), float(sh[k])
             if first[k]:  # a segment [t, seg_end[k]] starts: perturbations, control, samples
@@ -412,14 +413,14 @@ class _Run:
                     self.record(t, x)
                 if self.history is not None:
                     f_old = self.rhs(t, x)
-            x_new = rk4_step(self._f, t, x, h, None)
+            x_new = rk4_step(self._f, t, x, h, None, work)
             t_new = float(se[k])  # the node's time (the segment's end exactly for its last step)
             if self.history is not None and np.all(np.isfinite(x_new)):
                 f_new = self.rhs(t + h, x_new)
                 self.history.add_hermite(t, x, f_old, t + h, x_new, f_new)
                 f_old = f_new
-            if not np.all(np.isfinite(x_new)):
-                when = self.nonfinite_t if self.nonfinite_t is not None else t
+            if not np.all(np.isfinite(x_new)):  # at the step's first non-finite stage, as the compiled path
+                when = numerics.nonfinite_stage_time(work, 2 * n, t, h)
                 return G.DIVERGED, float(when), f"non-finite dynamics at t = {when:g} s"
             f_angle, i_angle = crossing_fraction(x[:n], x_new[:n], fall)
             f_rate, i_rate = crossing_fraction(x[n:], x_new[n:], rate)
