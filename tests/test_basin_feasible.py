@@ -262,21 +262,24 @@ def test_sweep_counts_feasible_recovery_by_default(case2, capsys):
 
 
 def test_delayed_map_on_a_body_the_compiled_engine_cannot_take_runs_cell_by_cell():
-    """The cited exponential springs put a body on the fallback engine, which has no delay:
-    the map then runs each cell through simulate (rk4, with the delay) and says so; the
-    verdicts equal separate simulate runs."""
+    """A body that is not a planar chain (the hip about another axis) is on the fallback
+    engine, which has no delay: the map then runs each cell through simulate (rk4, with
+    the delay) and says so; the verdicts equal separate simulate runs. (The physiological
+    preset's exponential springs used to be such a body; the compiled engine now takes
+    them, tests/test_kernels_exponential.py.)"""
+    from balance_pin.dynamics.model import BalanceModel
     from balance_pin.sim.batch import BatchDynamics
+    from test_batch import off_axis_chain
 
-    m = bp.load("subject-prisms", preset="physiological")
+    m = BalanceModel(off_axis_chain(np.random.default_rng(11), hip_axis="x"), name="non-planar",
+                     actuation="ankle+hip", hip_stiffness=3.0)
     assert BatchDynamics(m).engine == "pin.abaInParallel"
-    opts = body_options(m, SimOptions(t_final=0.6, integrator="rk4"))
-    assert opts.delay == pytest.approx(0.15)
-    bm = basin_map(m, "lqr", grid=2, range_=0.05, options=opts)
+    opts = SimOptions(t_final=0.3, integrator="rk4", delay=0.15)
+    bm = basin_map(m, "none", grid=2, range_=0.05, options=opts, compare_lqr=False)
     assert bm.info["engine"] == "simulate (rk4)" and "no delay" in bm.info["engine_note"]
-    ctrl = make_controller("lqr", m)
     for i, t1 in enumerate(bm.theta1):
         for j, t2 in enumerate(bm.theta2):
-            r = simulate(m, ctrl, x0=(t1, t2, 0.0, 0.0), options=opts)
+            r = simulate(m, None, x0=(t1, t2, 0.0, 0.0), options=opts)
             assert bool(bm.feasible[i, j]) == bool(r.feasible)
             v = r.violation
             assert bm.violation_constraint[i, j] == ("" if v is None else v.constraint)

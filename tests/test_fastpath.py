@@ -166,8 +166,10 @@ def test_schedule_is_written_once(case2):
 ])
 def test_ineligible_cases_raise_with_the_reason(case2, kw, why):
     model, ctrl = case2
-    if kw.pop("model", None) == "exp":
-        model = bp.load("subject-prisms", hip_spring="exponential")
+    if kw.pop("model", None) == "exp":  # a cubic hip spring: neither linear nor the model's exponentials
+        model = bp.load("subject-prisms")
+        linear = model.spring_torque
+        model.spring_torque = lambda q, v: linear(q, v) - 50.0 * np.asarray(q, float) ** 3
         ctrl = make_controller("lqr", model)
     if kw.pop("controller", None) == "mpc":
         ctrl = lambda t, x: np.zeros(1)  # noqa: E731 - a nonlinear law (no linear_feedback())

@@ -418,7 +418,8 @@ def simulate_batch(model, x0, controller, options=None, *, dynamics=None, progre
     inv = np.empty(N, np.int64)
     inv[order] = np.arange(N)
     out_x, code, steps, event, viol = out_x[inv], code[inv], steps[inv], event[inv], viol[inv]
-    x_final = out_x @ coords.state_transform(n)[0].T
+    with np.errstate(invalid="ignore", over="ignore"):  # a diverged run's state is non-finite
+        x_final = out_x @ coords.state_transform(n)[0].T
     feas = {}
     if feasibility:
         vc = viol[:, 1].astype(np.int8)

@@ -329,8 +329,10 @@ def spring_matrices(model, n, E=None):
     rng = np.random.default_rng(1)
     for _ in range(8):
         q, v = rng.uniform(-1, 1, n), rng.uniform(-5, 5, n)
-        if not np.allclose(model.spring_torque(q, v), -K @ q - D @ v + _exp_row(E, q), rtol=1e-12, atol=1e-12,
-                           equal_nan=True):
+        with np.errstate(over="ignore", invalid="ignore"):  # a steep moment may overflow: inf on both sides
+            ref = model.spring_torque(q, v)
+            got = -K @ q - D @ v + _exp_row(E, q)
+        if not np.allclose(ref, got, rtol=1e-12, atol=1e-12, equal_nan=True):
             return None
     return K, D
 
@@ -368,10 +370,11 @@ def aba_residual(chain, model, n_check=32, seed=0):
     v = rng.uniform(-10, 10, (n_check, n))
     u = rng.uniform(-100, 100, (n_check, chain.S.shape[1]))
     tau = u @ chain.S.T
-    ref = np.array([pin.aba(pm, data, q[i], v[i], tau[i] + model.spring_torque(q[i], v[i]))
-                    for i in range(n_check)])
-    tau_all = tau + passive_torque(chain, q, v)
-    acc = forward_dynamics_many(chain.geom, chain.gravity, q, v, tau_all)
+    with np.errstate(over="ignore", invalid="ignore"):  # a steep moment may overflow (checked below)
+        ref = np.array([pin.aba(pm, data, q[i], v[i], tau[i] + model.spring_torque(q[i], v[i]))
+                        for i in range(n_check)])
+        tau_all = tau + passive_torque(chain, q, v)
+        acc = forward_dynamics_many(chain.geom, chain.gravity, q, v, tau_all)
     # a steep exponential moment may overflow at some of these states: there both must
     # be non-finite, and the rest must agree
     fin = np.all(np.isfinite(ref), axis=1)
