@@ -18,9 +18,19 @@ integrator: the adaptive default (DOP853, rtol 1e-9, atol 1e-11), the Python 'rk
 the 'compiled' path (:mod:`balance_pin.sim.fastpath`, the same RK4 steps), ms per run
 (warm, median), their ratios, and the largest angle differences on the sample grid.
 
+``--physiological``: instead, the 21 x 21 ``basin`` map of subject-prisms with
+``preset='physiological'`` (ankle+hip, cited torque limits with saturation, the cited
+double-exponential passive ankle and hip moments, the 150 ms delay; LQR, ±0.6 rad, 5 s,
+RK4 at 1 ms) on the batch engine, against the per-cell ``simulate(integrator='rk4')``
+path the map took before the compiled engines knew the exponential moments (timed on a
+sample of cells stratified by the map's labels, extrapolated with the map's counts), and
+a few single runs with ``integrator='compiled'`` against 'rk4'. Both measured in the same
+run; the ratio is printed.
+
 Every figure and every ratio is printed; no timed test depends on it.
 
 Usage: ``python tools/bench.py [--grid 101] [--samples 20] [--repeats 3] [--single-only] [--json]``
+``python tools/bench.py --physiological [--grid 21] [--simulate-samples 3] [--repeats 3] [--json]``
 """
 
 from __future__ import annotations
@@ -148,17 +158,95 @@ def single_run(model, ctrl, repeats=5, x0=(0.1, 0.0, 0.0, 0.0), t_final=10.0):
             "repeats": repeats}
 
 
+def physiological(grid, k, repeats, as_json):
+    """The grid x grid physiological map (batch engine) against per-cell simulate rk4, k
+    sampled cells per outcome class (see the module docstring); returns the figures."""
+    from balance_pin.sim.options import body_options
+    from balance_pin.studies.basin import DEFAULT_OPTIONS, basin_options, classify
+
+    model = bp.load("subject-prisms", preset="physiological")
+    opts = basin_options(body_options(model, DEFAULT_OPTIONS))
+    ctrl = make_controller("lqr", model)
+    n_runs = grid ** 2
+    print(f"map: subject-prisms preset=physiological ({model.options()}), LQR, {grid} x {grid} = {n_runs} runs, "
+          f"±0.6 rad, {opts.t_final:g} s, RK4 dt = {opts.dt:g} s, delay {opts.delay:g} s, "
+          f"torque limit {opts.torque_limit} N·m (saturated)")
+    t0 = time.perf_counter()
+    basin_map(model, "lqr", grid=2, range_=0.6, options=opts.replace(t_final=0.02), compare_lqr=False)
+    first = time.perf_counter() - t0
+    walls = []
+    for _ in range(repeats):
+        bmap = basin_map(model, "lqr", grid=grid, range_=0.6, options=opts, compare_lqr=False)
+        walls.append(bmap.wall_time_s)
+    best, med = min(walls), statistics.median(walls)
+    counts = bmap.counts()
+    print(f"\nbatch map, engine {bmap.info['engine']}:")
+    print(f"  kernel load/compile on first call: {first:.2f} s")
+    print(f"  map wall time over {repeats} repeats: best {best:.3f} s, median {med:.3f} s")
+    print(f"  counts {counts}, feasible recovery {100 * bmap.fraction:.2f} %")
+
+    # the old path: each cell through simulate (rk4, with the delay), a stratified sample;
+    # the same cells once more with integrator='compiled'
+    rng = np.random.default_rng(0)
+    T1, T2 = np.meshgrid(bmap.theta1, bmap.theta2, indexing="ij")
+    labels = bmap.labels.ravel()
+    pts = np.column_stack([T1.ravel(), T2.ravel(), np.zeros(n_runs), np.zeros(n_runs)])
+    total, per_class, agree, rk4_times, comp_times, comp_err = 0.0, {}, 0, [], [], 0.0
+    for lab, cnt in counts.items():
+        if not cnt:
+            continue
+        times = []
+        for i in rng.choice(np.flatnonzero(labels == lab), size=min(k, cnt), replace=False):
+            t0 = time.perf_counter()
+            r = simulate(model, ctrl, x0=tuple(pts[i]), options=opts)
+            times.append(time.perf_counter() - t0)
+            agree += classify(r.outcome, r.x[-1]) == lab
+            t0 = time.perf_counter()
+            rc = simulate(model, ctrl, x0=tuple(pts[i]), options=opts.replace(integrator="compiled"))
+            comp_times.append(time.perf_counter() - t0)
+            comp_err = max(comp_err, float(np.max(np.abs(rc.x - r.x))))
+        per_class[lab] = statistics.mean(times)
+        total += per_class[lab] * cnt
+        rk4_times += times
+    n_done = len(rk4_times)
+    detail = ", ".join(f"{lab}: {t:.2f} s/run" for lab, t in per_class.items())
+    print("\nper-cell simulate(integrator='rk4') (the map's old path with this body):")
+    print(f"  sampled {n_done} cells ({detail}); labels agree with the batch map on {agree}/{n_done}")
+    print(f"  extrapolated to {n_runs} cells (x outcome counts): {total:.1f} s = {total / 60:.2f} min")
+    print(f"\nratio (extrapolated per-cell time / best batch map time, same process): {total / best:.0f} x")
+    print(f"single runs on the sampled cells: integrator='compiled' {1e3 * statistics.mean(comp_times):.1f} ms/run, "
+          f"'rk4' {1e3 * statistics.mean(rk4_times):.0f} ms/run (means; ratio "
+          f"{statistics.mean(rk4_times) / statistics.mean(comp_times):.0f} x); max |Δx| compiled vs rk4 {comp_err:.1e}")
+    out = {"runs": n_runs, "batch_best_s": best, "batch_median_s": med, "batch_first_call_s": first,
+           "counts": counts, "feasible_recovery_fraction": bmap.fraction, "engine": bmap.info["engine"],
+           "simulate_rk4_per_class_s": per_class, "simulate_rk4_extrapolated_s": total, "ratio": total / best,
+           "sample_agreement": [agree, n_done], "compiled_single_run_mean_s": statistics.mean(comp_times),
+           "rk4_single_run_mean_s": statistics.mean(rk4_times),
+           "compiled_vs_rk4_max_state_diff": comp_err, "load_average": os.getloadavg()[0]}
+    if as_json:
+        print(json.dumps(out, indent=2))
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--grid", type=int, default=101)
+    ap.add_argument("--grid", type=int, default=None, help="points per axis (default 101; 21 with --physiological)")
     ap.add_argument("--range", type=float, default=0.6)
     ap.add_argument("--samples", type=int, default=20, help="sampled runs per outcome class for (a), (b)")
-    ap.add_argument("--simulate-samples", type=int, default=8, help="sampled runs per class for (c)")
+    ap.add_argument("--simulate-samples", type=int, default=None,
+                    help="sampled runs per class for (c) (default 8; 3 with --physiological)")
     ap.add_argument("--repeats", type=int, default=3, help="timed repeats of the batch map")
     ap.add_argument("--single-only", action="store_true", help="only the one-run comparison")
     ap.add_argument("--single-repeats", type=int, default=11, help="timed repeats of the one-run comparison")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--physiological", action="store_true",
+                    help="the 21 x 21 subject-prisms physiological map (delay) against per-cell simulate")
     args = ap.parse_args(argv)
+    if args.physiological:
+        physiological(args.grid or 21, args.simulate_samples or 3, args.repeats, args.json)
+        return 0
+    args.grid = args.grid or 101
+    args.simulate_samples = args.simulate_samples or 8
 
     model = bp.load("thesis-case2")
     ctrl = make_controller("lqr", model)
