@@ -159,8 +159,10 @@ def exponential_energy(coef, q):
 
 def test_passive_run_conserves_energy_on_the_compiled_path():
     """No control, no damping: E = T + V_gravity (Pinocchio) + ½ K_hip q_hip² + Σ_j
-    V_exp,j(q_j) stays E(0) to 1e-7 relative over 1.5 s at dt = 1 ms (RK4's drift here
-    is ~1e-9); leaving the exponential term out breaks the balance by > 1e-2 relative."""
+    V_exp,j(q_j) stays E(0) to 1e-8 relative over 1.5 s at dt = 1 ms (RK4's drift here
+    is 3e-10 relative: 1.6e-7 J of 586 J; the body swings through 2.5 rad, where the
+    moments store up to 577 J); leaving the exponential term out breaks the balance by
+    > 1e-2 relative."""
     m = bp.load("subject-prisms", actuation="ankle+hip", joint_exponential=COEF, hip_damping=0.0)
     assert not np.any(m.spring_jacobian(np.zeros(2), np.zeros(2))[1])  # no damping
     r = simulate(m, None, x0=(0.05, -0.1, 0.0, 0.5), t_final=1.5, integrator="compiled", dt=1e-3,
@@ -172,7 +174,7 @@ def test_passive_run_conserves_energy_on_the_compiled_path():
     elastic = np.array([sum(exponential_energy(c, qj) for c, qj in zip(COEF, q)) for q in r.q])
     E = mech + elastic
     scale = max(1.0, np.abs(E).max())
-    assert np.abs(E - E[0]).max() < 1e-7 * scale
+    assert np.abs(E - E[0]).max() < 1e-8 * scale
     assert np.abs(elastic).max() > 0.05  # J: the exponential moments store real energy
     assert np.abs(mech - mech[0]).max() > 1e-2 * scale  # without them the sum is not conserved
 
