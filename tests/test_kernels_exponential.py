@@ -121,6 +121,22 @@ def test_compiled_run_equals_rk4_joint_exponential():
     assert np.abs(plain.x - got.x).max() > 1e-3
 
 
+def test_push_ending_off_the_float_grid_is_judged_with_its_own_state():
+    """A push on [0.4, 0.4 + 0.2) ends at 0.6000000000000001 s, just after the step node
+    0.6 s: at that node the push is still on, for the acceleration and for the floor
+    wrench alike (the compiled path used to take the wrench of the next segment: 40 N of
+    grf_x off); the whole run equals rk4 (assert_same_run)."""
+    m = bp.load("subject-prisms", actuation="ankle+hip", joint_exponential=COEF)
+    ctrl = make_controller("lqr", m)
+    kw = dict(x0=(0.02, 0.0, 0.0, 0.0), t_final=1.0, torque_limit=400.0,
+              pushes=[(40.0, 0.4, 0.2, 0.6, "upper")])
+    assert 0.4 + 0.2 > 0.6
+    ref = simulate(m, ctrl, integrator="rk4", **kw)
+    got = simulate(m, ctrl, integrator="compiled", **kw)
+    assert_same_run(ref, got)  # grf at every step node to 1e-6 N, the node at 0.6 s included
+    assert np.any(np.abs(got.steps.t - 0.6) < 1e-12)
+
+
 def test_batch_map_with_delay_equals_simulate_cell_by_cell(physiological):
     """The physiological map with the delay takes the batch engine; each cell is a
     simulate rk4 run: same label, same verdict and first violation, final state 1e-9."""

@@ -361,12 +361,12 @@ def _run_schedule(x, xn, st, sh, se, upd, first, args, n, fall_limit, diverge_ra
                 _load_row(args, ptau, ppush, cur)
         c, frac = _step_and_check(t, a, sh[k], args, n, fall_limit, diverge_rate, work, b, th0, w0, th1, w1)
         if judge and not node_done:  # node k: the step's first stage is its derivative
-            if has_pert and node[k] != cur:  # a switch at this instant: its own derivative
+            own = has_pert and node[k] != cur
+            if own:  # a switch at this instant: its own derivative (and pushes, for the wrench)
                 _load_row(args, ptau, ppush, node[k])
                 _closed_loop_rhs_nonrt(t, a, args, fbuf)
                 u = u_now
                 acc = fbuf
-                _load_row(args, ptau, ppush, cur)
             else:
                 acc = work[0]
                 if hold != 0:
@@ -376,6 +376,8 @@ def _run_schedule(x, xn, st, sh, se, upd, first, args, n, fall_limit, diverge_ra
             if _check_instant(se[k - 1] if k > 0 else 0.0, a, acc, n, u, geom, gravity, pushes, P, fmap,
                               fpar, cap, wbuf, marg, viol, ok, tr, nt if on else -1):
                 ok = False
+            if own:
+                _load_row(args, ptau, ppush, cur)
             if on:
                 nt += 1
         k += 1
