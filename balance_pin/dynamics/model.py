@@ -394,6 +394,15 @@ class BalanceModel:
         #: ((j, (k1, k2, k3, k4)), ...) of the joints with an exponential passive moment
         self._exp = () if exp is None else tuple((j, c) for j, c in enumerate(exp) if c is not None)
 
+    @property
+    def exponential_terms(self):
+        """The exponential passive moments :meth:`spring_torque` evaluates: a tuple of
+        (joint index j, (k1 N·m, k2 1/rad, k3 N·m, k4 1/rad)), one per joint that has one
+        (τ_j += -k1 (exp(k2 q_j) - 1) + k3 (exp(-k4 q_j) - 1), q_j the RELATIVE joint
+        angle, rad); empty if none. The one source of these coefficients for the
+        compiled engines (:func:`balance_pin.sim.chain.exponential_coefficients`)."""
+        return self._exp
+
     def _check_limits(self, limits):
         if limits is None:
             return None
