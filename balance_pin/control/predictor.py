@@ -27,6 +27,7 @@ import bisect
 
 import numpy as np
 
+from ..dynamics import coordinates as coords
 from ..dynamics.linearize import linearize
 from ..errors import check_range
 from .base import Controller, register
@@ -106,18 +107,46 @@ class StatePredictor:
         if self.delay == 0.0 or not self._t:
             return x
         t = float(t)
-        t0 = max(t - self.delay, self._t[0])
-        if t <= t0:
+        return self.integrate(x, max(t - self.delay, self._t[0]), t)
+
+    def integrate(self, x, t0, t1, relative=False):
+        """The model integrated from the ABSOLUTE state x (rad, rad/s, shape (2n,)) at t0
+        to t1 (s) with the recorded inputs: RK4, one run of equal steps of at most
+        ``step`` s between consecutive input switches. Returns shape (2n,), ABSOLUTE.
+
+        ``relative=True`` takes the same RK4 steps on the RELATIVE state (q, v) with
+        ``BalanceModel.forward_dynamics``, skipping two conversions per evaluation:
+        RK4 commutes with the linear change of variables, so the result is the same to
+        rounding (about 2.5 times faster).
+
+        t0 must not be older than the oldest input kept (the one in force at
+        t_last − τ, t_last the latest record); x itself is returned when t1 ≤ t0.
+        """
+        x = np.array(x, float)
+        if t1 <= t0 or not self._t:
             return x
-        # breakpoints: input switches inside (t0, t)
+        # breakpoints: input switches inside (t0, t1)
         i0 = bisect.bisect_right(self._t, t0)
-        i1 = bisect.bisect_left(self._t, t)
-        cuts = [t0] + self._t[i0:i1] + [t]
-        f = self.model.state_derivative_absolute
+        i1 = bisect.bisect_left(self._t, t1)
+        cuts = [t0] + self._t[i0:i1] + [t1]
+        model = self.model
+        if relative:
+            n = model.n_joints
+            P, P_inv = coords.state_transform(n)
+            x = P_inv @ x
+            fd = model.forward_dynamics
+            S = model.S
+        else:
+            f = model.state_derivative_absolute
         for a, b in zip(cuts[:-1], cuts[1:]):
             if b <= a:
                 continue
             u = self._input_at(a)
+            if relative:
+                tau = S @ u
+
+                def f(y, _u, tau=tau):
+                    return np.concatenate([y[n:], fd(y[:n], y[n:], None, tau)])
             m = max(1, int(np.ceil((b - a) / self.step - 1e-9)))
             h = (b - a) / m
             for _ in range(m):
@@ -126,7 +155,7 @@ class StatePredictor:
                 k3 = f(x + 0.5 * h * k2, u)
                 k4 = f(x + h * k3, u)
                 x = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
-        return x
+        return P @ x if relative else x
 
 
 @register("lqr-predictor")
@@ -138,6 +167,24 @@ class LQRPredictorController(Controller):
     records the input it applies from t on (use a zero-order hold, ``control_mode='zoh'``,
     so that the recorded inputs are the applied ones; in continuous mode the
     prediction uses the inputs at the accepted steps, held in between).
+
+    At ``update(t_k, x_k)`` the full window is integrated: x̂(t_k) from x_k = x(t_k − τ)
+    (:meth:`StatePredictor.predict`). An evaluation at a later t before the next update
+    (the integrator's stages in continuous mode) reuses it instead of integrating the
+    whole window again (about 100 ``pin.aba`` calls per evaluation):
+
+        x̂(t) = Φ(t; t_k, x̂(t_k)) + E (x − z(t − τ)),
+
+    Φ the model integrated with the input recorded at t_k (held since), z the anchored
+    window's trajectory (from x_k, the recorded inputs) at the new measurement's time,
+    and E = exp(A τ) the sensitivity of the window's end to its start on the open-loop
+    linearization at upright (A on the absolute state; E is used only when the window
+    is τ long, i.e. t − τ is after the run's start, before it x = x0 = z). Without
+    the correction term it is x̂ integrated through the window by the flow property;
+    the term carries the new measurement to first order (what the plant did over
+    [t_k − τ, t − τ] that the recorded inputs do not say). Against the full window
+    from x (``full_window=True``): ≤ 1e-7 rad on the suite's runs (tests). In
+    'zoh' mode every evaluation is at an update's (t, x), so nothing changes there.
 
     Parameters
     ----------
@@ -151,11 +198,14 @@ class LQRPredictorController(Controller):
         N·m; the applied (and remembered) input is clipped to it.
     step : float
         s, RK4 step of the prediction.
+    full_window : bool
+        Integrate the whole window at every evaluation (the reference; slow in
+        continuous mode), default False.
     """
 
     name = "lqr-predictor"
 
-    def __init__(self, design, model, delay, torque_limit=None, step=0.005):
+    def __init__(self, design, model, delay, torque_limit=None, step=0.005, full_window=False):
         self.design = design
         self.K = np.asarray(design.K, float)
         self.x_eq = np.asarray(design.system.x_eq, float)
@@ -163,12 +213,16 @@ class LQRPredictorController(Controller):
         self.nu = self.K.shape[0]
         self.torque_limit = torque_limit
         self.predictor = StatePredictor(model, delay, step=step)
+        self.full_window = bool(full_window)
+        self._E = None  # exp(A τ), built on first use
         self._last = None
+        self._anchor = None
 
     @classmethod
-    def from_model(cls, model, delay=0.15, Q=None, R=None, torque_limit=None, step=0.005):
+    def from_model(cls, model, delay=0.15, Q=None, R=None, torque_limit=None, step=0.005, full_window=False):
         """LQR designed at upright (thesis Q, R = I by default) plus a predictor over ``delay`` s."""
-        return cls(lqr(linearize(model), Q, R), model, delay, torque_limit=torque_limit, step=step)
+        return cls(lqr(linearize(model), Q, R), model, delay, torque_limit=torque_limit, step=step,
+                   full_window=full_window)
 
     @property
     def delay(self):
@@ -178,13 +232,34 @@ class LQRPredictorController(Controller):
     def reset(self):
         self.predictor.reset()
         self._last = None
+        self._anchor = None
+
+    def _sensitivity(self):
+        if self._E is None:
+            from scipy.linalg import expm
+            self._E = expm(np.asarray(self.design.system.A, float) * self.delay)
+        return self._E
 
     def predicted_state(self, t, x):
-        """x̂(t), shape (2n,), from the delayed measurement x = x(t − τ)."""
-        return self.predictor.predict(t, x)
+        """x̂(t), shape (2n,), from the delayed measurement x = x(t − τ) (ABSOLUTE, rad, rad/s)."""
+        t = float(t)
+        x = np.asarray(x, float)
+        a = self._anchor
+        pred = self.predictor
+        if self.full_window or a is None or not t > a[0] or pred.delay == 0.0:
+            return pred.predict(t, x)
+        if not a[3]:  # sparse records: the whole window (cheap), on the relative state
+            return pred.integrate(x, max(t - pred.delay, pred.t_start), t, relative=True)
+        t_a, x_a, xh_a, _ = a
+        xh = pred.integrate(xh_a, t_a, t, relative=True)
+        t0_a = max(t_a - pred.delay, pred.t_start)
+        t0 = max(t - pred.delay, pred.t_start)
+        if t0 > t0_a:
+            z = pred.integrate(x_a, t0_a, t0, relative=True)
+            xh = xh + self._sensitivity() @ (x - z)
+        return xh
 
-    def _law(self, t, x):
-        xh = self.predictor.predict(t, x)
+    def _u(self, xh):
         return saturate(self.u_eq - self.K @ (xh - self.x_eq), self.torque_limit)
 
     def __call__(self, t, x):
@@ -192,10 +267,24 @@ class LQRPredictorController(Controller):
         last = self._last
         if last is not None and last[0] == t and np.array_equal(last[1], x):
             return last[2].copy()  # the input recorded at this (t, x): same value, no re-prediction
-        return self._law(t, x)
+        return self._u(self.predicted_state(t, x))
 
     def update(self, t, x):
+        t = float(t)
         x = np.array(x, float)
-        u = self._law(t, x)
-        self.predictor.record(t, u)
-        self._last = (float(t), x, u)
+        pred = self.predictor
+        a = self._anchor
+        if not self.full_window and a is not None and a[3]:  # dense records: the same window, faster
+            xh = pred.integrate(x, max(t - pred.delay, pred.t_start), t, relative=True)
+        else:
+            xh = pred.predict(t, x)
+        u = self._u(xh)
+        pred.record(t, u)
+        self._last = (t, x, u)
+        # reuse x̂(t) between updates only when the window holds more input switches than
+        # RK4 steps of its own (records closer than ``step``, as at the short steps of an
+        # adaptive integrator): there the full window is expensive and the records are
+        # close, so the plant's input between them is close to the recorded one. With
+        # sparse records the full window is cheap, and used at every evaluation.
+        dense = pred.delay > 0.0 and len(pred._t) - bisect.bisect_right(pred._t, t - pred.delay) > pred.delay / pred.step
+        self._anchor = (t, x, xh, dense)
