@@ -153,3 +153,107 @@ def test_simulate_delay_agrees(body):
     assert r.outcome != "stabilized" and not r.summary()["feasible_recovery"]
     r = bp.simulate(body, make_controller("lqr-predictor", body, delay=TAU), **kw)
     assert r.outcome == "stabilized" and r.summary()["feasible_recovery"]
+
+
+# -- continuous control mode: the window reused between updates ---------------------------
+
+def _full_window_reference(pred, t, x_measured):
+    """The whole-window prediction as ``StatePredictor.predict`` computed it before the
+    reuse (kept here as the reference): RK4 on ``state_derivative_absolute`` from
+    x(t − τ) over [max(t − τ, t_start), t], restarted at every recorded input switch,
+    steps of at most ``pred.step``."""
+    x = np.array(x_measured, float)
+    ts, us = pred._t, pred._u
+    t0 = max(t - pred.delay, ts[0])
+    cuts = [t0] + [s for s in ts if t0 < s < t] + [t]
+    f = pred.model.state_derivative_absolute
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        u = us[max(np.searchsorted(ts, a, side="right") - 1, 0)]
+        m = max(1, int(np.ceil((b - a) / pred.step - 1e-9)))
+        h = (b - a) / m
+        for _ in range(m):
+            k1 = f(x, u)
+            k2 = f(x + 0.5 * h * k1, u)
+            k3 = f(x + 0.5 * h * k2, u)
+            k4 = f(x + h * k3, u)
+            x = x + (h / 6) * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x
+
+
+def test_predict_is_the_old_window_and_relative_rk4_is_the_same_steps(body):
+    """``predict`` equals the reference whole-window RK4 to the bit; the relative-state RK4
+    (``integrate(..., relative=True)``, used off the zoh path) equals it to 1e-13."""
+    rng = np.random.default_rng(5)
+    pred = StatePredictor(body, delay=TAU)
+    for s in np.cumsum(rng.uniform(0.0005, 0.012, size=60)):
+        pred.record(s, rng.normal(scale=30.0, size=2))
+    t = pred._t[-1] + 0.003
+    x = np.array([0.08, -0.05, 0.3, -0.4])
+    ref = _full_window_reference(pred, t, x)
+    assert np.array_equal(pred.predict(t, x), ref)
+    rel = pred.integrate(x, t - TAU, t, relative=True)
+    np.testing.assert_allclose(rel, ref, atol=1e-13, rtol=0)
+    # the history stays pruned to the window: the first record plus those since t_last − τ
+    assert len(pred._t) <= 2 + np.sum(np.asarray(pred._t) > pred._t[-1] - TAU)
+    assert pred._t[1] <= pred._t[-1] - TAU < pred._t[2]
+
+
+def test_reused_window_equals_the_full_window_in_a_continuous_run(body):
+    """In simulate's continuous mode (adaptive, τ = 150 ms, from (0.1, 0) rad, 150 N·m,
+    0.34 s): every evaluation between updates (it reuses the last update's window) is
+    compared with the full window from the same measurement (the reference above). Each
+    agrees to 0.5 % of the measurement's innovation |x(t − τ) − z(t − τ)| + 1e-10 (what
+    the first-order correction carries; without it the error would be of that size;
+    measured ≤ 0.32 %: E is the sensitivity on the linearization at upright) and to
+    1e-4 rad(/s) absolute (measured 6.3e-5, at an innovation of 5e-2 over a 25 ms step
+    of the first 0.1 s)."""
+    c = make_controller("lqr-predictor", body, delay=TAU, torque_limit=(150.0, 150.0))
+    errors = []
+    plain = c.predicted_state
+
+    def checked(t, x):
+        xh = plain(t, x)
+        a = c._anchor
+        if a is not None and t > a[0]:
+            ref = _full_window_reference(c.predictor, t, x)
+            t0_a, t0 = max(a[0] - TAU, 0.0), max(t - TAU, 0.0)
+            z = c.predictor.integrate(a[1], t0_a, t0)
+            errors.append((np.max(np.abs(xh - ref)), np.max(np.abs(x - z))))
+        return xh
+
+    c.predicted_state = checked
+    bp.simulate(body, c, x0=[0.1, 0.0, 0.0, 0.0], t_final=0.34, delay=TAU, torque_limit=(150.0, 150.0))
+    e = np.array(errors)
+    assert e.shape[0] > 200  # the reuse did happen
+    assert np.max(e[:, 0]) < 1e-4
+    assert np.all(e[:, 0] <= 0.005 * e[:, 1] + 1e-10)
+    assert np.max(e[:, 1]) > 1e-5  # the innovations were not all negligible
+
+
+def test_continuous_run_with_the_reused_window_matches_the_full_window(body):
+    """A continuous-mode delayed run (adaptive DOP853, rtol 1e-9, τ = 50 ms so that the
+    full-window reference is affordable, 150 N·m, from (0.1, 0) rad, 0.25 s) with the reused
+    window against ``full_window=True`` (the implementation before): the same samples to
+    1e-3 rad(/s) and final state to 1e-3. (The continuous-mode prediction holds the inputs
+    of accepted steps, so it moves with the integrator's steps: the full window at
+    rtol 1e-9 and 1e-10 differ by 1e-2 rad over 0.6 s at τ = 150 ms, tools/bench_predictor.py.)"""
+    kw = dict(x0=[0.1, 0.0, 0.0, 0.0], t_final=0.25, delay=0.05, torque_limit=(150.0, 150.0))
+    runs = [bp.simulate(body, make_controller("lqr-predictor", body, delay=0.05, torque_limit=(150.0, 150.0),
+                                              full_window=full), **kw) for full in (False, True)]
+    a, b = runs
+    assert a.t.shape == b.t.shape and a.outcome == b.outcome
+    np.testing.assert_allclose(a.x, b.x, atol=1e-3, rtol=0)
+    np.testing.assert_allclose(a.x[-1], b.x[-1], atol=1e-3, rtol=0)
+
+
+def test_continuous_mode_predictor_holds_150ms_where_lqr_does_not(body):
+    """The issue-8 claim in simulate's default continuous mode (adaptive DOP853, the reused
+    window; rtol 1e-7 to keep the test short): with τ = 150 ms and 150 N·m from (0.05, 0)
+    rad, lqr-predictor is a feasible recovery within 3 s (|θ| < 1e-3 rad at the end), the
+    plain LQR is neither stabilized nor feasible."""
+    kw = dict(x0=[0.05, 0.0, 0.0, 0.0], t_final=3.0, delay=TAU, torque_limit=(150.0, 150.0), rtol=1e-7)
+    r = bp.simulate(body, make_controller("lqr", body), **kw)
+    assert not r.feasible_recovery and r.outcome != "stabilized"
+    r = bp.simulate(body, make_controller("lqr-predictor", body, delay=TAU, torque_limit=(150.0, 150.0)), **kw)
+    assert r.outcome == "stabilized" and r.feasible_recovery
+    assert np.max(np.abs(r.x[-1, :2])) < 1e-3

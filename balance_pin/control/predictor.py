@@ -168,23 +168,26 @@ class LQRPredictorController(Controller):
     so that the recorded inputs are the applied ones; in continuous mode the
     prediction uses the inputs at the accepted steps, held in between).
 
-    At ``update(t_k, x_k)`` the full window is integrated: x̂(t_k) from x_k = x(t_k − τ)
+    At ``update(t_k, x_k)`` the whole window is integrated: x̂(t_k) from x_k = x(t_k − τ)
     (:meth:`StatePredictor.predict`). An evaluation at a later t before the next update
-    (the integrator's stages in continuous mode) reuses it instead of integrating the
-    whole window again (about 100 ``pin.aba`` calls per evaluation):
+    (the integrator's stages and dense points in continuous mode) reuses it instead of
+    integrating the whole window again (the window holds an input switch per accepted
+    step: about 500 ``pin.aba`` calls per evaluation at 1 ms steps)::
 
-        x̂(t) = Φ(t; t_k, x̂(t_k)) + E (x − z(t − τ)),
+        x̂(t) = Φ(t; t_k, x̂(t_k)) + E (x − z(t − τ))
 
-    Φ the model integrated with the input recorded at t_k (held since), z the anchored
-    window's trajectory (from x_k, the recorded inputs) at the new measurement's time,
-    and E = exp(A τ) the sensitivity of the window's end to its start on the open-loop
-    linearization at upright (A on the absolute state; E is used only when the window
-    is τ long, i.e. t − τ is after the run's start, before it x = x0 = z). Without
-    the correction term it is x̂ integrated through the window by the flow property;
-    the term carries the new measurement to first order (what the plant did over
-    [t_k − τ, t − τ] that the recorded inputs do not say). Against the full window
-    from x (``full_window=True``): ≤ 1e-7 rad on the suite's runs (tests). In
-    'zoh' mode every evaluation is at an update's (t, x), so nothing changes there.
+    Φ the model integrated from the update's prediction with the input recorded at t_k
+    (held since), z the update's window trajectory (from x_k with the recorded inputs)
+    at the new measurement's time t − τ, and E = exp(A τ) the sensitivity of a window's
+    end to its start on the open-loop linearization at upright (A on the absolute state;
+    the term is used only once t − τ is past the run's start: before it x = x0 = z).
+    Without the term this is the update's window continued (the flow property); the
+    term carries what the new measurement adds, to first order: what the plant did over
+    [t_k − τ, t − τ] with its continuous input that the held records do not say.
+    Against the whole window from x (``full_window=True``): 0.1 % of that innovation,
+    ≤ 1e-5 rad(/s) on tests/test_control_predictor.py's run. In 'zoh' mode every
+    evaluation is at an update's (t, x), so 'zoh' runs are unchanged (to the bit at
+    control rates below 1/step, 200 Hz).
 
     Parameters
     ----------
@@ -248,8 +251,6 @@ class LQRPredictorController(Controller):
         pred = self.predictor
         if self.full_window or a is None or not t > a[0] or pred.delay == 0.0:
             return pred.predict(t, x)
-        if not a[3]:  # sparse records: the whole window (cheap), on the relative state
-            return pred.integrate(x, max(t - pred.delay, pred.t_start), t, relative=True)
         t_a, x_a, xh_a, _ = a
         xh = pred.integrate(xh_a, t_a, t, relative=True)
         t0_a = max(t_a - pred.delay, pred.t_start)
@@ -281,10 +282,7 @@ class LQRPredictorController(Controller):
         u = self._u(xh)
         pred.record(t, u)
         self._last = (t, x, u)
-        # reuse x̂(t) between updates only when the window holds more input switches than
-        # RK4 steps of its own (records closer than ``step``, as at the short steps of an
-        # adaptive integrator): there the full window is expensive and the records are
-        # close, so the plant's input between them is close to the recorded one. With
-        # sparse records the full window is cheap, and used at every evaluation.
+        # records closer than ``step`` (the short steps of an adaptive integrator; never
+        # 'zoh' at 50 Hz): the next update integrates its window on the relative state
         dense = pred.delay > 0.0 and len(pred._t) - bisect.bisect_right(pred._t, t - pred.delay) > pred.delay / pred.step
         self._anchor = (t, x, xh, dense)
