@@ -231,19 +231,21 @@ def test_reused_window_equals_the_full_window_in_a_continuous_run(body):
 
 
 def test_continuous_run_with_the_reused_window_matches_the_full_window(body):
-    """A continuous-mode delayed run (adaptive DOP853, rtol 1e-9, τ = 50 ms so that the
-    full-window reference is affordable, 150 N·m, from (0.1, 0) rad, 0.25 s) with the reused
-    window against ``full_window=True`` (the implementation before): the same samples to
-    1e-3 rad(/s) and final state to 1e-3. (The continuous-mode prediction holds the inputs
-    of accepted steps, so it moves with the integrator's steps: the full window at
-    rtol 1e-9 and 1e-10 differ by 1e-2 rad over 0.6 s at τ = 150 ms, tools/bench_predictor.py.)"""
-    kw = dict(x0=[0.1, 0.0, 0.0, 0.0], t_final=0.25, delay=0.05, torque_limit=(150.0, 150.0))
+    """A continuous-mode delayed run (adaptive DOP853 at rtol 1e-7, τ = 50 ms: the
+    full-window reference stays affordable; 150 N·m, from (0.1, 0) rad, 0.25 s) with the
+    reused window against ``full_window=True`` (the implementation before): the same
+    outcome, samples and final state to 1e-3 rad(/s) (measured 4.6e-4). The continuous-mode
+    prediction holds the inputs of accepted steps, so the reference itself moves with the
+    integrator's steps by more than that: at τ = 150 ms the full window at rtol 1e-9 and
+    1e-10 differ by 1.2e-2 rad(/s) over 0.6 s (tools/bench_predictor.py --rtol-spread)."""
+    kw = dict(x0=[0.1, 0.0, 0.0, 0.0], t_final=0.25, delay=0.05, torque_limit=(150.0, 150.0), rtol=1e-7)
     runs = [bp.simulate(body, make_controller("lqr-predictor", body, delay=0.05, torque_limit=(150.0, 150.0),
                                               full_window=full), **kw) for full in (False, True)]
     a, b = runs
     assert a.t.shape == b.t.shape and a.outcome == b.outcome
     np.testing.assert_allclose(a.x, b.x, atol=1e-3, rtol=0)
     np.testing.assert_allclose(a.x[-1], b.x[-1], atol=1e-3, rtol=0)
+    assert np.max(np.abs(a.x - b.x)) > 0  # not the same code path
 
 
 def test_continuous_mode_predictor_holds_150ms_where_lqr_does_not(body):
