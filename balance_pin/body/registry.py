@@ -210,7 +210,7 @@ def load(name, *, actuation=None, hip_stiffness=0.0, hip_spring=None, hip_dampin
         hip_spring = hip_spring or values["hip_spring"]
         ankle_spring = ankle_spring or values["ankle_spring"]
         knee_spring = knee_spring or values["knee_spring"]
-    actuation = actuation or defaults.get("actuation", "thesis")
+    actuation = defaults.get("actuation", "thesis") if actuation is None else actuation  # '' is an error
     hip_spring = hip_spring or defaults["hip_spring"]
     springs = dict(hip_stiffness=hip_stiffness, hip_spring=hip_spring, hip_damping=hip_damping,
                    joint_stiffness=joint_stiffness, joint_damping=joint_damping,

@@ -37,7 +37,7 @@ def allow_negative_values(parser):
 def float_list(text):
     """Parse '500,6500,0,0' into a list of floats (argparse type)."""
     try:
-        vals = [float(t) for t in text.split(",") if t.strip()]
+        vals = [float(t) for t in text.split(",")]  # an empty item ('100,') is an error, not dropped
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
     if not vals or not all(math.isfinite(v) for v in vals):
@@ -147,7 +147,7 @@ def model_from_args(args):
         if "exponential" in (ankle_spring, knee_spring, args.hip_spring):
             raise ParameterError("the cited exponential springs depend on the body's plane, which a --urdf "
                                  "body does not state; use --model or --joint-stiffness")
-        return load_urdf(args.urdf, actuation=args.actuation or "all",
+        return load_urdf(args.urdf, actuation="all" if args.actuation is None else args.actuation,
                          hip_spring=args.hip_spring or "physical", **springs)
     return load(args.model, actuation=args.actuation, hip_spring=args.hip_spring, ankle_spring=ankle_spring,
                 knee_spring=knee_spring,

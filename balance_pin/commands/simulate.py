@@ -10,7 +10,7 @@ import sys
 import numpy as np
 
 from .. import glossary as G
-from ..control import make_controller, with_torque_limit
+from ..control import make_controller, with_delay, with_torque_limit
 from ..errors import ParameterError
 from ..io import check_output_path
 from ..sim.simulate import simulate
@@ -126,8 +126,8 @@ def _controller(args, model, options):
     if args.controller == "lqr":
         Q, R = lqr_weights(args, model)
         return make_controller("lqr", model, Q=Q, R=R)
-    return make_controller(args.controller, model,
-                           **with_torque_limit(args.controller, {}, options.torque_limit))
+    return make_controller(args.controller, model, **with_delay(
+        args.controller, with_torque_limit(args.controller, {}, options.torque_limit), options.delay))
 
 
 def run(args):

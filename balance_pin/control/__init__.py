@@ -35,7 +35,7 @@ _CLASSES = {"LQRController": ".lqr", "EnergyLQRController": ".energy",
             "ThesisEnergyController": ".energy", "MPCController": ".mpc"}
 
 __all__ = ["Controller", "ZeroController", "LQRController", "CONTROLLERS", "CONTROLLER_MODULES",
-           "make_controller", "register", "with_torque_limit"]
+           "make_controller", "register", "with_torque_limit", "with_delay"]
 
 
 def _ensure(name):
@@ -61,6 +61,12 @@ def with_torque_limit(name, options, torque_limit):
     """See :func:`balance_pin.control.base.with_torque_limit`."""
     _ensure(name)
     return base.with_torque_limit(name, options, torque_limit)
+
+
+def with_delay(name, options, delay):
+    """See :func:`balance_pin.control.base.with_delay`."""
+    _ensure(name)
+    return base.with_delay(name, options, delay)
 
 
 def __getattr__(attr):

@@ -47,6 +47,33 @@ def with_torque_limit(name, options, torque_limit):
     return options
 
 
+def with_delay(name, options, delay):
+    """``options`` plus ``delay`` (τ, s) if controller ``name`` compensates a delay.
+
+    Controllers that predict over the sensorimotor delay ('lqr-predictor', 'contact-mpc')
+    take a ``delay`` option; it must be the simulator's ``SimOptions.delay``, or they
+    predict over a delay the loop does not have. Others get ``options`` unchanged, and so
+    does an explicit ``delay`` in ``options``.
+    """
+    options = dict(options or {})
+    if "delay" in options or name not in CONTROLLERS:
+        return options
+    if _takes(CONTROLLERS[name], "delay"):
+        options["delay"] = float(delay)
+    return options
+
+
+def _takes(factory, option):
+    """Whether ``factory(model, **options)`` takes ``option``: by name, or through
+    ``**options`` passed on to its class (``from_model`` of a registered class)."""
+    params = inspect.signature(factory).parameters
+    if option in params:
+        return True
+    cls = getattr(factory, "__self__", None)
+    return (any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()) and isinstance(cls, type)
+            and option in inspect.signature(cls.__init__).parameters)
+
+
 class Controller:
     """Base class: ``u = controller(t, x)`` with x the ABSOLUTE state, shape (2n,)
     ((θ1, θ2, θ̇1, θ̇2), rad and rad/s, for two links) and u, shape (nu,), N·m.

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import glossary as G
-from ..control import make_controller, with_torque_limit
+from ..control import make_controller, with_delay, with_torque_limit
 from ..errors import ParameterError, ShapeError, check_model, check_range, check_workers
 from ..glossary import BASIN_LABELS, RECOVERED, SETTLE_ANGLE, SETTLE_RATE
 from ..io import atomic_write
@@ -568,7 +568,8 @@ def basin_map(model, controller_name="lqr", grid=101, range_=0.6, options=None, 
     opts.torque_limits(model.nu)  # the limit's shape against the model's inputs
     controller = controller_name
     if isinstance(controller, str):
-        controller_options = with_torque_limit(controller, controller_options, opts.torque_limit)
+        controller_options = with_delay(controller, with_torque_limit(controller, controller_options,
+                                                                      opts.torque_limit), opts.delay)
     ctrl, name = _resolve_controller(controller, model, controller_options)
     T1, T2 = np.meshgrid(axis, axis, indexing="ij")
     x0s = np.tile(fixed, (T1.size, 1))

@@ -58,7 +58,7 @@ import numpy as np
 
 from .. import glossary as G
 from ..body.registry import load, load_urdf
-from ..control import make_controller, with_torque_limit
+from ..control import make_controller, with_delay, with_torque_limit
 from ..errors import ParameterError
 from ..sim.options import FIELDS, SimOptions, body_options, resolve_options
 from ..sim.simulate import simulate
@@ -186,7 +186,8 @@ def run_scenario(scenario, options=None, dynamic_only=False):
     if s.get("push_force") is not None:
         p = {k: s.get(k, d) for k, d in _PUSH.items()}
         pushes.append((p["push_force"], p["push_start"], p["push_duration"], p["push_height"], p["push_link"]))
-    ctrl = make_controller(ctrl_name, model, **with_torque_limit(ctrl_name, ctrl_opts, opts.torque_limit))
+    ctrl = make_controller(ctrl_name, model, **with_delay(
+        ctrl_name, with_torque_limit(ctrl_name, ctrl_opts, opts.torque_limit), opts.delay))
     r = simulate(model, ctrl, x0=x0, options=opts, torque_pulses=pulses, pushes=pushes)
     nan = math.nan
     recovered = classify(r.outcome, r.x[-1], opts.settle_angle, opts.settle_rate) == G.RECOVERED
