@@ -123,3 +123,59 @@ def test_urdf_refuses_the_preset(tmp_path, capsys):
     assert code == 2 and "--preset describe a registered body" in err and err.count("\n") == 1
     code, _, err = run(["linearize", "--urdf", str(path), "--hip-spring", "exponential"], capsys)
     assert code == 2 and "depend on the body's plane" in err
+
+
+# -- the issue-8 options on the command line: the robustness sweep's cases -------------------
+
+ZOH = ["--integrator", "rk4", "--dt", "0.005", "--control-mode", "zoh", "--control-rate", "50"]
+
+
+def _cli_peaks(argv, capsys):
+    code, out, err = run(argv + ["--json"], capsys)
+    assert code == 0 and err == "", err
+    return json.loads(out)
+
+
+@pytest.mark.parametrize("controller, delay", [("lqr-predictor", 0.3), ("contact-mpc", 0.15)])
+def test_predictors_on_the_command_line_predict_over_its_delay(controller, delay, capsys):
+    """`simulate --controller lqr-predictor|contact-mpc --delay S` builds the controller with
+    delay S (it used its own default: 0.15 s for lqr-predictor, none for contact-mpc): the
+    CLI's run equals the library run with ``delay=S`` to 1e-12 and differs from the one with
+    the default by more than 1e-6 rad."""
+    t_final = 0.6 if controller == "lqr-predictor" else 0.3
+    argv = ["simulate", "--model", "subject-prisms", "--actuation", "ankle+hip", "--controller", controller,
+            "--delay", str(delay), "--theta1", "0.1", "--t-final", str(t_final)] + ZOH
+    s = _cli_peaks(argv, capsys)
+    m = bp.load("subject-prisms", actuation="ankle+hip")
+    kw = dict(x0=(0.1, 0, 0, 0), t_final=t_final, integrator="rk4", dt=0.005, control_mode="zoh",
+              control_rate=50.0, delay=delay)
+    same = simulate(m, make_controller(controller, m, delay=delay), **kw)
+    default = simulate(m, make_controller(controller, m), **kw)
+    for k in ("theta1", "theta2", "dtheta1", "dtheta2"):
+        assert s["peaks"][k] == pytest.approx(same.peaks[k], rel=1e-12, abs=1e-12)
+    assert max(abs(s["peaks"][k] - default.peaks[k]) for k in ("theta2", "dtheta1", "dtheta2")) > 1e-6
+
+
+def test_lqr_predictor_with_no_delay_is_the_lqr(capsys):
+    """With --delay 0 the predictor predicts over 0 s: the same run as --controller lqr (1e-12)."""
+    base = ["simulate", "--model", "subject-prisms", "--actuation", "ankle+hip", "--theta1", "0.1",
+            "--t-final", "0.5"] + ZOH
+    a = _cli_peaks(base + ["--controller", "lqr-predictor", "--delay", "0"], capsys)
+    b = _cli_peaks(base + ["--controller", "lqr"], capsys)
+    for k in ("theta1", "theta2", "dtheta1", "dtheta2", "grf_z_min"):
+        assert a["peaks"][k] == pytest.approx(b["peaks"][k], rel=1e-12, abs=1e-12)
+
+
+def test_sweep_predictor_gets_the_scenario_delay(capsys):
+    """A sweep scenario's delay reaches lqr-predictor too (studies.sweep): the row's peak θ2
+    equals simulate's with the predictor over the same 0.3 s (1e-12)."""
+    code, out, err = run(["sweep", "--set", "model=subject-prisms", "--set", "actuation=ankle+hip",
+                          "--set", "controller=lqr-predictor", "--set", "delay=0.3", "--vary", "theta1=0.1",
+                          "--t-final", "0.6", "--dt", "0.005", "--control-mode", "zoh", "--control-rate", "50",
+                          "--serial", "--no-progress", "--json"], capsys)
+    assert code == 0, err
+    row, = json.loads(out)["rows"]
+    m = bp.load("subject-prisms", actuation="ankle+hip")
+    r = simulate(m, make_controller("lqr-predictor", m, delay=0.3), x0=(0.1, 0, 0, 0), t_final=0.6,
+                 integrator="rk4", dt=0.005, control_mode="zoh", control_rate=50.0, delay=0.3)
+    assert row["peak_theta2"] == pytest.approx(r.peaks["theta2"], rel=1e-12, abs=1e-12)

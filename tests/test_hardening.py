@@ -30,6 +30,7 @@ from balance_pin.commands import sweep as sweep_cmd
 from balance_pin.errors import BalancePinError, ParameterError
 from balance_pin.io import STAGING_PREFIX, check_output_dir, check_output_path, staged_dir
 from balance_pin.studies.parallel import connect, local_executor, map_tasks
+from cli_run import run as cli_run
 
 ROOT = Path(__file__).resolve().parents[1]
 #: /proc exists and is a folder, but no file can be created in it, even by root.
@@ -416,3 +417,74 @@ def test_provenance_round_trip_result_basin_sweep(capsys, tmp_path):
     opts = {k: (row[k] if k in ("actuation", "hip_spring", "inertia") else float(row[k]))
             for k in keys if row.get(k)}
     _same_body(bp.load(row["model"], **opts), model)
+
+
+# -- the issue-8 options with edge and bad values (robustness sweep) ---------------------------
+
+PSIM = ["simulate", "--model", "subject-prisms", "--actuation", "ankle+hip", "--t-final", "0.1"]
+PBASIN = ["basin", "--model", "subject-prisms", "--actuation", "ankle+hip", "--grid", "2", "--range", "0.05",
+          "--t-final", "0.1", "--no-progress"]
+PSWEEP = ["sweep", "--set", "model=subject-prisms", "--set", "actuation=ankle+hip", "--vary", "theta1=0.05",
+          "--t-final", "0.1", "--serial", "--no-progress"]
+
+
+@pytest.mark.parametrize("argv, needles", [
+    # found by the sweep: the predictors took their own delay, so these ran (lqr-predictor over 0.15 s)
+    (PSIM + ["--controller", "lqr-predictor", "--delay", "3"], ["delay must be in [0.0, 2.0] s, got 3"]),
+    (PSIM + ["--controller", "contact-mpc", "--delay", "3"], ["delay must be in [0.0, 2.0] s, got 3"]),
+    (PBASIN + ["--controller", "lqr-predictor", "--delay", "3"], ["delay must be in [0.0, 2.0] s, got 3"]),
+    (PSWEEP + ["--set", "controller=lqr-predictor", "--set", "delay=3"], ["delay must be in [0.0, 2.0] s, got 3"]),
+    (PSWEEP + ["--set", "controller=contact-mpc", "--delay", "3"], ["delay must be in [0.0, 2.0] s, got 3"]),
+    # found by the sweep: an empty list item was dropped ('100,' ran as 100), an empty actuation was the default
+    (PSIM + ["--torque-limit=100,"], ["--torque-limit", "got '100,'"]),
+    (PSIM + ["--torque-limit=100,,100"], ["--torque-limit", "got '100,,100'"]),
+    (["simulate", "--model", "subject-prisms", "--t-final", "0.1", "--actuation", ""], ["actuation must be one of", "got ''"]),
+    (PBASIN[:4] + ["", *PBASIN[5:]], ["actuation must be one of", "got ''"]),
+    # already one line before (kept as regressions)
+    (PSIM + ["--controller", "lqr-predictor", "--delay", "-1"], ["delay must be in [0.0, 10.0] s, got -1"]),
+    (PSIM + ["--controller", "contact-mpc", "--delay", "nan"], ["delay must be finite, in [0.0, 10.0] s, got nan"]),
+    (PBASIN + ["--controller", "lqr-predictor", "--delay", "nan"], ["delay must be finite", "got nan"]),
+    (PSWEEP + ["--set", "controller=mpc", "--delay=-1"], ["delay must be in [0.0, 10.0] s, got -1"]),
+    (PSIM + ["--torque-limit", "1,2,3"], ["torque_limit", "(2,)", "found (3,)"]),
+    (["simulate", "--model", "thesis-case2", "--t-final", "0.1", "--torque-limit", "100,100"],
+     ["torque_limit", "(1,)", "found (2,)"]),
+    (PSIM + ["--torque-limit=-5"], ["torque_limit must be in [1e-09, 1000000.0] N·m, got -5"]),
+    (PSIM + ["--torque-limit", "0"], ["torque_limit must be in [1e-09, 1000000.0] N·m, got 0"]),
+    (PSIM + ["--torque-limit", "100,-1"], ["torque_limit[1] must be in", "got -1"]),
+    (PSIM + ["--torque-limit", "1e9"], ["must be in [1e-09, 1000000.0] N·m, got 1e+09"]),
+    (PSIM + ["--torque-limit", "a,b"], ["--torque-limit", "got 'a,b'"]),
+    (PSIM + ["--torque-limit", "nan"], ["--torque-limit", "finite", "got 'nan'"]),
+    (PBASIN + ["--torque-limit", "inf"], ["--torque-limit", "finite", "got 'inf'"]),
+    (PSWEEP + ["--torque-limit", "1,2,3"], ["torque_limit", "found (3,)"]),
+    (PSIM + ["--stance-width", "0"], ["stance_width must be in [0.001, 5.0] m, got 0"]),
+    (PBASIN + ["--stance-width=-1"], ["stance_width must be in [0.001, 5.0] m, got -1"]),
+    (PSWEEP + ["--set", "stance_width=10"], ["stance_width must be in [0.001, 5.0] m, got 10"]),
+    (["simulate", "--model", "sagittal-2link", "--t-final", "0.1", "--stance-width", "nan"],
+     ["stance_width must be finite, in [0.001, 5.0] m, got nan"]),
+    (["simulate", "--model", "thesis-case1", "--preset", "physiological"], ["preset='physiological' applies to", "got model 'thesis-case1'"]),
+    (["basin", "--model", "thesis-case2", "--preset", "physiological", "--grid", "2"], ["got model 'thesis-case2'"]),
+    (["sweep", "--set", "model=double-pendulum", "--set", "preset=physiological", "--vary", "theta1=0.05", "--serial",
+      "--no-progress"], ["got model 'double-pendulum'"]),
+    (["simulate", "--model", "frontal-2link", "--knee-spring", "exponential"], ["knee_spring='exponential' needs a joint named 'knee'"]),
+    (["simulate", "--model", "double-pendulum", "--ankle-spring", "exponential"], ["depend on the plane"]),
+    (PSIM + ["--controller", "lqr-predictor", "--integrator", "compiled"], ["integrator='compiled' cannot run this case",
+                                                                          "'lqr-predictor'"]),
+    (PSIM + ["--controller", "contact-mpc", "--integrator", "compiled"], ["'contact-mpc' is not a linear state feedback"]),
+    (PSIM + ["--controller", "thesis-energy"], ["thesis-energy is derived for actuation 'thesis'"]),
+    (["simulate", "--model", "sagittal-3link", "--actuation", "thesis"], ["actuation must be one of 'all'", "got 'thesis'"]),
+    (["simulate", "--model", "subject-prisms", "--actuation", "ankle+knee"], ["got 'ankle+knee'"]),
+    (["simulate", "--model", "subject-prisms", "--preset", "physiological", "--actuation", "hip"],
+     ["has actuation 'ankle+hip' for 'subject-prisms', got actuation='hip'"]),
+])
+def test_issue8_options_bad_values_are_one_line(argv, needles, capsys, tmp_path, monkeypatch):
+    """Every bad value of the issue-8 options: exit 2 and ONE line naming the value and its
+    range (argparse's own errors exit from parse_args: the same one line)."""
+    monkeypatch.chdir(tmp_path)
+    if argv[0] == "basin":
+        argv = argv + ["--out", str(tmp_path / "maps")]
+    code, out, err = cli_run(argv, capsys)
+    lines = err.strip().splitlines()
+    assert code == 2 and out == "" and len(lines) == 1 and lines[0].startswith("balance-pin"), err
+    assert "Traceback" not in err
+    for n in needles:
+        assert n in lines[0], lines[0]
