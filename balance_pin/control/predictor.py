@@ -184,10 +184,12 @@ class LQRPredictorController(Controller):
     Without the term this is the update's window continued (the flow property); the
     term carries what the new measurement adds, to first order: what the plant did over
     [t_k − τ, t − τ] with its continuous input that the held records do not say.
-    Against the whole window from x (``full_window=True``): 0.1 % of that innovation,
-    ≤ 1e-5 rad(/s) on tests/test_control_predictor.py's run. In 'zoh' mode every
+    Against the whole window from x (``full_window=True``): at most 0.32 % of that
+    innovation, 6.3e-5 rad(/s), on tests/test_control_predictor.py's run (E is the
+    linearization at upright: the error grows with the lean). In 'zoh' mode every
     evaluation is at an update's (t, x), so 'zoh' runs are unchanged (to the bit at
-    control rates below 1/step, 200 Hz).
+    control rates up to 1/step = 200 Hz; above it the update's window runs on the
+    relative state, equal to rounding).
 
     Parameters
     ----------
