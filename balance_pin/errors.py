@@ -77,3 +77,24 @@ def check_model(value, field="model"):
                              f"{type(value).__name__} {value!r}"[:200] + hint)
     return value
 
+
+
+def keywords_checked(fn):
+    """Decorator: a call of ``fn`` with an unknown keyword, a missing or an extra argument
+    raises :class:`ParameterError` (a ``ValueError``) naming it and the accepted keywords,
+    instead of Python's plain ``TypeError``."""
+    import functools
+    import inspect
+
+    sig = inspect.signature(fn)
+    accepted = [p.name for p in sig.parameters.values() if p.kind == p.KEYWORD_ONLY]
+
+    @functools.wraps(fn)
+    def checked(*args, **kwargs):
+        try:
+            sig.bind(*args, **kwargs)
+        except TypeError as exc:
+            raise ParameterError(f"{fn.__name__}(): {exc}; accepted keywords: {', '.join(accepted)}") from None
+        return fn(*args, **kwargs)
+
+    return checked

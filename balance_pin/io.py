@@ -5,8 +5,12 @@
   name that is a folder, an existing file without ``force``), in one line.
 * :func:`atomic_write`: one file through a temp file in the same folder, then rename.
 * :func:`staged_dir`: a whole set of files (a report, a basin map's PNG/CSV/JSON)
-  written into a temporary folder beside the target and swapped in at the end; an
-  interrupted run leaves the target as it was and removes its temporary folder.
+  written into a temporary folder beside the target and moved in at the end; an
+  interrupted run leaves the target as it was and removes its temporary folder, and
+  nothing the run did not write is ever moved or deleted.
+
+Outputs that exist and are not regular files (``/dev/null``, a FIFO, a device node)
+are refused, never replaced by a regular file.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import os
 import shutil
+import stat
 import tempfile
 from pathlib import Path
 
@@ -57,6 +62,9 @@ def check_output_path(path, force=False, what=None):
     path = Path(path)
     if path.is_dir():
         raise BalancePinError(f"{path} is a folder; name the file to write (for {what})")
+    kind = _special_kind(path)
+    if kind:  # replacing /dev/null or a FIFO by a regular file would break the machine or its reader
+        raise BalancePinError(f"{path} is {kind}, not a regular file; name a regular file to write (for {what})")
     if path.exists() and not force:
         raise FileExistsError(f"{path} exists; pass --force to overwrite")
     folder = path.parent
@@ -64,6 +72,20 @@ def check_output_path(path, force=False, what=None):
         raise BalancePinError(f"output folder {folder} does not exist (for {what})")
     probe_folder(folder, what)
     return path
+
+
+def _special_kind(path):
+    """'a character device', 'a FIFO', ... when ``path`` (followed through symbolic links)
+    exists and is not a regular file or a folder; else ''."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return ""
+    for test, kind in ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return kind
+    return ""
 
 
 def check_output_dir(path, what=None):
@@ -76,6 +98,8 @@ def check_output_dir(path, what=None):
     if path is None or str(path).strip() == "":
         raise BalancePinError(f"{what}: needs a folder name, got {'' if path is None else str(path)!r}")
     path = Path(path)
+    if path.is_symlink() and not path.exists():
+        raise BalancePinError(f"{path} is a symbolic link to the missing {os.readlink(path)} (for {what})")
     if path.exists() and not path.is_dir():
         raise BalancePinError(f"{path} exists and is not a folder (for {what})")
     probe = path.absolute()
@@ -116,40 +140,38 @@ STAGING_PREFIX = ".balance-pin-staging-"
 
 @contextlib.contextmanager
 def staged_dir(target, swap=True):
-    """Write a set of files into a temporary folder, then move it into ``target``.
+    """Write a set of files into a temporary folder, then move them into ``target``.
 
-    Yields the temporary folder (beside ``target``, on the same file system). On an
+    Yields the temporary folder (on the same file system as ``target``). On an
     exception or interrupt (KeyboardInterrupt included) ``target`` is untouched and
-    the temporary folder is removed. On a normal exit:
+    the temporary folder is removed. On a normal exit the new folder becomes
+    ``target`` if there was none; otherwise each entry the run wrote replaces its
+    counterpart in ``target`` by ``os.replace`` (folders merged entry by entry).
+    Nothing the run did not write is moved or deleted: the user's own files in
+    ``target`` stay where they are, and a ``target`` that is a symbolic link to a
+    folder is written through (the link and the folder it names stay).
 
-    * ``swap=True`` (a report): the new folder replaces ``target`` by two renames
-      (old aside, new in), so readers see the old set or the new set, never a mix;
-      entries of the old folder the run did not write are then moved into the new
-      one and the old folder is removed.
-    * ``swap=False`` (a few files in a shared folder such as ``out/``): each new file
-      replaces its counterpart by ``os.replace``; nothing else in ``target`` moves.
+    ``swap`` is kept for callers that asked for the old folder-swap of a report
+    (issue 20: the swap moved the user's files, and through a symbolic link emptied
+    the folder it named); both values now merge as described.
     """
     target = Path(target)
+    if target.is_symlink() and target.is_dir():
+        target = target.resolve()  # write through the link into the folder it names
     parent = target.absolute().parent
     parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f"{STAGING_PREFIX}{target.name}-", dir=parent))
-    old = None
     try:
         yield tmp
         _chmod_tree(tmp)
-        if not target.exists():
+        if not (target.exists() or target.is_symlink()):
             os.rename(tmp, target)
-        elif not swap:
-            _merge(tmp, target, replace=True)
         else:
-            old = parent / f"{STAGING_PREFIX}{target.name}-old-{tmp.name[-8:]}"
-            os.rename(target, old)
-            os.rename(tmp, target)
-            _merge(old, target, replace=False)
+            _merge(tmp, target, replace=True, dry_run=True)  # a conflict refuses before anything moves
+            _merge(tmp, target, replace=True)
     finally:
-        for folder in (tmp, old):
-            if folder is not None and folder.exists():
-                shutil.rmtree(folder, ignore_errors=True)
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _chmod_tree(root):
@@ -159,16 +181,20 @@ def _chmod_tree(root):
     os.chmod(root, 0o777 & ~umask)
 
 
-def _merge(src, dst, replace):
+def _merge(src, dst, replace, dry_run=False):
     """Move the entries of ``src`` into ``dst``, merging folders; an entry already in
-    ``dst`` is replaced if ``replace``, else the one in ``src`` is dropped."""
+    ``dst`` is replaced if ``replace``, else the one in ``src`` is dropped. ``dry_run``:
+    only raise the error a real merge would meet (a folder where a file goes or the
+    reverse), moving nothing."""
     for entry in sorted(src.iterdir()):
         dest = dst / entry.name
         if entry.is_dir() and not entry.is_symlink() and dest.is_dir():
-            _merge(entry, dest, replace)
+            _merge(entry, dest, replace, dry_run)
         elif not (dest.exists() or dest.is_symlink()):
-            os.rename(entry, dest)
+            if not dry_run:
+                os.rename(entry, dest)
         elif replace:
             if dest.is_dir() != (entry.is_dir() and not entry.is_symlink()):
                 raise BalancePinError(f"{dest}: cannot replace a folder with a file or the reverse")
-            os.replace(entry, dest)
+            if not dry_run:
+                os.replace(entry, dest)

@@ -12,8 +12,8 @@ from pathlib import Path
 from .anthropometry import PHYSIOLOGICAL_DELAY, Subject, frontal_torque_limits, sagittal_torque_limits
 from .description import BodyDescription, from_sagittal, from_subject, from_thesis
 from .sagittal import SagittalSubject
-from .validation import URDFError, check_chain
-from ..errors import ParameterError, UnknownNameError
+from .validation import check_chain, read_urdf_file, resolve_meshes
+from ..errors import ParameterError, UnknownNameError, keywords_checked
 from ..dynamics.model import BalanceModel
 from .urdf import urdf_string
 
@@ -128,6 +128,7 @@ def preset_values(name, preset="physiological", height_m=None, mass_kg=None):
             "delay": PHYSIOLOGICAL_DELAY.value}
 
 
+@keywords_checked
 def load(name, *, actuation=None, hip_stiffness=0.0, hip_spring=None, hip_damping=0.0,
          inertia=None, height_m=None, mass_kg=None, joint_stiffness=None, joint_damping=None, preset=None,
          joint_exponential=None, ankle_spring=None, knee_spring=None):
@@ -197,7 +198,7 @@ def load(name, *, actuation=None, hip_stiffness=0.0, hip_spring=None, hip_dampin
     >>> bp.load("sagittal-3link", height_m=1.8, mass_kg=80).n_joints
     3
     """
-    if name not in MODELS:
+    if not isinstance(name, str) or name not in MODELS:
         raise UnknownNameError(f"unknown model {name!r}; valid models: {', '.join(MODELS)}")
     defaults = MODELS[name][1]
     extra = {}
@@ -233,6 +234,7 @@ def load(name, *, actuation=None, hip_stiffness=0.0, hip_spring=None, hip_dampin
                         loader="load", **springs, **extra)
 
 
+@keywords_checked
 def load_urdf(path, *, actuation="all", hip_stiffness=0.0, hip_spring="physical", hip_damping=0.0,
               joint_stiffness=None, joint_damping=None, base_of_support=None, plane=None, name=None,
               ankle_spring="linear", knee_spring="linear", joint_exponential=None):
@@ -270,12 +272,9 @@ def load_urdf(path, *, actuation="all", hip_stiffness=0.0, hip_spring="physical"
         One line saying what was found (a floating base, a branch, a prismatic
         joint, joints about different axes, more than 6 or no joints, a mass ≤ 0, ...).
     """
+    xml = read_urdf_file(path)  # a regular file of bounded size (not a FIFO, not /dev/zero)
     p = Path(path)
-    try:
-        xml = p.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise URDFError(f"cannot read URDF {str(path)!r}: {exc.strerror if isinstance(exc, OSError) else exc}") from None
-    pm, xml = check_chain(xml, source=str(path))
+    pm, xml = check_chain(resolve_meshes(xml, p), source=str(path))
     return BalanceModel(pm, name=name or p.stem, actuation=actuation, hip_stiffness=hip_stiffness,
                         hip_spring=hip_spring, hip_damping=hip_damping, joint_stiffness=joint_stiffness,
                         joint_damping=joint_damping, urdf=xml, base_of_support=base_of_support,

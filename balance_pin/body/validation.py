@@ -17,7 +17,11 @@
 
 from __future__ import annotations
 
+import os
+import stat
+from contextlib import contextmanager
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -26,10 +30,12 @@ from lxml import etree
 from ..errors import BalancePinError
 
 __all__ = ["URDFError", "URDFStructureError", "InertialError", "check_chain", "check_inertial",
-           "MAX_JOINTS"]
+           "read_urdf_file", "resolve_meshes", "MAX_JOINTS", "MAX_URDF_BYTES"]
 
 #: Longest chain accepted.
 MAX_JOINTS = 6
+#: Largest URDF file read, bytes (a body of six links is a few kB; the cap stops /dev/zero).
+MAX_URDF_BYTES = 16 * 1024 * 1024
 _REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
 
 
@@ -77,13 +83,54 @@ def _check_inertial(link, mass, inertia, rtol):
                             f"break the triangle inequality ({ev[0]:.6g} + {ev[1]:.6g} < {ev[2]:.6g})")
 
 
+def read_urdf_file(path):
+    """The text of the URDF file ``path`` (str or path), checked before it is opened.
+
+    Raises :class:`URDFError` in one line for None or an empty name, a missing file, a
+    folder, anything that is not a regular file (a FIFO or ``/dev/urandom`` would block
+    or never end), a file over :data:`MAX_URDF_BYTES`, or text that is not UTF-8.
+    """
+    if path is None or isinstance(path, bool) or not isinstance(path, (str, os.PathLike)) or str(path) == "":
+        raise URDFError(f"a URDF file must be a path (str or pathlib.Path), got {path!r}")
+    p = Path(path)
+    try:
+        info = os.stat(p)
+    except OSError as exc:
+        raise URDFError(f"cannot read URDF {str(path)!r}: {exc.strerror}") from None
+    if stat.S_ISDIR(info.st_mode):
+        raise URDFError(f"cannot read URDF {str(path)!r}: it is a folder")
+    if not stat.S_ISREG(info.st_mode):
+        raise URDFError(f"cannot read URDF {str(path)!r}: not a regular file (a device, FIFO or socket)")
+    if info.st_size > MAX_URDF_BYTES:
+        raise URDFError(f"cannot read URDF {str(path)!r}: {info.st_size} bytes, more than the "
+                        f"{MAX_URDF_BYTES} accepted")
+    try:
+        with open(p, "rb") as f:
+            data = f.read(MAX_URDF_BYTES + 1)
+    except OSError as exc:
+        raise URDFError(f"cannot read URDF {str(path)!r}: {exc.strerror}") from None
+    if len(data) > MAX_URDF_BYTES:
+        raise URDFError(f"cannot read URDF {str(path)!r}: more than the {MAX_URDF_BYTES} bytes accepted")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise URDFError(f"cannot read URDF {str(path)!r}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+
+
 def _parse(xml, source):
     """Strict lxml parse of ``xml`` (str): the ``<robot>`` root element."""
+    # no entity expansion, no DTD or network access: what this parser reads is what urdfdom reads
+    parser = etree.XMLParser(resolve_entities=False, load_dtd=False, no_network=True)
     try:
-        root = etree.fromstring(xml.encode())
+        root = etree.fromstring(xml.encode(), parser)
     except Exception as exc:  # lxml raises XMLSyntaxError, ValueError, ...
         raise URDFError(f"{source}: not a readable URDF ({type(exc).__name__}: "
                         f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
+    if root.getroottree().docinfo.doctype:
+        # urdfdom (Pinocchio's reader) ignores a DTD, so an entity (&m; as a mass) would be a
+        # different body for it than for this check: refuse instead of reading two bodies
+        raise URDFError(f"{source}: a <!DOCTYPE> (entity declarations) is not accepted in a URDF; "
+                        "write the values themselves")
     if root.tag != "robot":
         raise URDFError(f"{source}: not a readable URDF (root element <{root.tag}>, expected <robot>)")
     return root
@@ -129,8 +176,46 @@ def _link_inertial(link, name, source):
     return m, np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
 
 
+#: Largest distance accepted in an ``<origin xyz>``, m (a 1e6 m link breaks the SVDs of the design).
+MAX_LENGTH = 100.0
+
+
+def _vector(el, attr, what, source, default="0 0 0"):
+    """The 3 finite floats of attribute ``attr`` of ``el`` (``default`` when absent)."""
+    text = el.get(attr, default)
+    try:
+        v = [float(t) for t in text.split()]
+    except ValueError:
+        v = []
+    if len(v) != 3 or not all(np.isfinite(v)):
+        raise URDFError(f"{source}: {what}: {attr}={text!r} must be three finite numbers")
+    return np.array(v)
+
+
+def _check_geometry(root, source):
+    """Every ``<origin>`` three finite numbers within :data:`MAX_LENGTH`, every joint axis
+    non-zero (urdfdom drops a NaN origin with its own 'Error:' lines; Pinocchio normalizes
+    a zero axis into NaNs)."""
+    for el in root.iter("joint", "inertial", "visual", "collision"):
+        owner = el if el.tag == "joint" else el.getparent()
+        what = f"{owner.tag} {owner.get('name')!r}" + ("" if el.tag == "joint" else f" <{el.tag}>")
+        origin = el.find("origin")
+        if origin is not None:
+            xyz = _vector(origin, "xyz", what, source)
+            _vector(origin, "rpy", what, source)
+            if np.linalg.norm(xyz) > MAX_LENGTH:
+                raise URDFError(f"{source}: {what}: origin xyz={origin.get('xyz')!r} is "
+                                f"{np.linalg.norm(xyz):.3g} m away; at most {MAX_LENGTH:g} m is accepted")
+        if el.tag == "joint" and el.get("type") != "fixed":
+            axis = el.find("axis")
+            if axis is not None and not np.linalg.norm(_vector(axis, "xyz", what, source, "1 0 0")) > 0:
+                raise URDFStructureError(f"{source}: {what}: axis xyz={axis.get('xyz')!r} has zero length; "
+                                         "give the direction the joint turns about")
+
+
 def _check_structure(root, source):
     """Joint types, mimic, joint count and every link's inertial, from the ``<robot>`` element."""
+    _check_geometry(root, source)
     joints = root.findall("joint")
     moving = []
     for j in joints:
@@ -212,10 +297,15 @@ def check_chain(xml, source="URDF"):
         One line naming what was found.
     """
     xml = _checked_xml(xml, source)
-    try:
-        model = pin.buildModelFromXML(xml)
-    except Exception as exc:  # Pinocchio raises RuntimeError/ValueError with its own text
-        raise URDFError(f"{source}: Pinocchio cannot read it ({str(exc).splitlines()[0]})") from None
+    with _stderr_captured() as said:  # urdfdom prints its own 'Error:' lines on stderr
+        try:
+            model = pin.buildModelFromXML(xml)
+        except Exception as exc:  # Pinocchio raises RuntimeError/ValueError with its own text
+            model, failure = None, str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    if model is None:
+        reason = _urdfdom_reason(said())
+        raise URDFError(f"{source}: Pinocchio cannot read it ({failure}"
+                        + (f"; urdfdom: {reason}" if reason else "") + ")") from None
     names = list(model.names)
     for i in range(1, model.njoints):
         kind = model.joints[i].shortname()
@@ -241,4 +331,140 @@ def check_chain(xml, source="URDF"):
     if abs(axes[0] @ up) > 1e-9:
         raise URDFStructureError(f"{source}: the joint axis {np.round(axes[0], 9).tolist()} is not "
                                  "horizontal (normal to gravity), so gravity cannot tip the chain")
+    _check_upright(model, data, q0, up, names, source)
     return model, xml
+
+
+#: Gravity torque at q = 0 accepted as "in equilibrium", as a fraction of m g |lever| of the body
+#: a joint carries (a lean of about 1e-4 rad; example-robot-data's double pendulum leans 1.4e-5).
+UPRIGHT_RTOL = 1e-4
+
+
+def _check_upright(model, data, q0, up, names, source):
+    """Refuse a chain that is not balanced upright at q = 0: the centre of mass of the links
+    a joint carries must be straight above that joint (gravity torque ~ 0, and above rather
+    than below: a hanging chain is an equilibrium too, but not a standing one)."""
+    pin.forwardKinematics(model, data, q0)
+    # data.com[i] (i > 0): the centre of mass of the subtree of joint i, in joint i's frame
+    pin.centerOfMass(model, data, q0, True)
+    g0 = np.linalg.norm(model.gravity.linear)
+    tau = pin.computeGeneralizedGravity(model, data, q0)
+    for i in range(1, model.njoints):
+        lever = data.oMi[i].rotation @ data.com[i]  # joint → subtree centre of mass, world axes
+        height = float(lever @ up)
+        m = data.mass[i]
+        if height < -1e-9:  # a centre of mass at the joint (neutral equilibrium) is accepted
+            raise URDFStructureError(
+                f"{source}: not upright at q = 0: the centre of mass carried by joint {names[i]!r} is "
+                f"{-height:.3g} m below it (a hanging chain); balance-pin needs the body standing at q = 0")
+        if abs(tau[i - 1]) > UPRIGHT_RTOL * m * g0 * np.linalg.norm(lever):
+            side = abs(tau[i - 1]) / (m * g0)  # horizontal offset in the plane of motion
+            raise URDFStructureError(
+                f"{source}: not upright at q = 0: the centre of mass carried by joint {names[i]!r} is "
+                f"{side:.3g} m beside the vertical through it (gravity torque {tau[i - 1]:.3g} N·m); "
+                "balance-pin linearizes about q = 0, which must be the upright equilibrium")
+
+
+@contextmanager
+def _stderr_captured():
+    """Send file descriptor 2 to a temporary file for the block (C++ libraries print there);
+    yields a function returning what was written."""
+    import sys
+    import tempfile
+
+    text = [""]
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError, AttributeError):  # no real stderr (embedded, captured)
+        yield lambda: text[0]
+        return
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield lambda: text[0]
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            text[0] = tmp.read().decode(errors="replace")
+
+
+def _urdfdom_reason(text):
+    """urdfdom's first 'Error:' message in ``text``, on one line ('' if none)."""
+    for line in text.splitlines():
+        if line.strip().startswith("Error:"):
+            return line.strip()[len("Error:"):].strip()
+    return ""
+
+
+def resolve_meshes(xml, urdf_path, source=None, packages=None):
+    """``xml`` with every ``<mesh filename>`` made an absolute path inside the URDF's folder.
+
+    A relative name is read from the folder of ``urdf_path``; an absolute one must lie
+    in it too; ``package://NAME/REST`` is looked up in ``packages`` (NAME → folder) and
+    else in the folders named NAME among the URDF's folder and its ancestors and on
+    ``ROS_PACKAGE_PATH``, and must lie inside that package. Every other scheme
+    (``http://``, ``file://``, ...) and every path outside is refused before anything is
+    opened (symbolic links are followed before the check). No mesh is opened here.
+
+    Raises
+    ------
+    URDFError
+        One line naming the mesh and why it is refused.
+    """
+    source = source or str(urdf_path)
+    if "<mesh" not in xml:
+        return xml
+    root = _parse(xml, source)
+    base = Path(urdf_path).resolve().parent
+    changed = False
+    for mesh in root.iter("mesh"):
+        name = mesh.get("filename")
+        if name is None:
+            raise URDFError(f"{source}: a <mesh> without a filename")
+        path = _mesh_path(name, base, source, packages)
+        mesh.set("filename", str(path))
+        changed = True
+    return etree.tostring(root, encoding="unicode") if changed else xml
+
+
+def _mesh_path(name, base, source, packages):
+    """The absolute path of mesh ``name`` of a URDF in folder ``base`` (see :func:`resolve_meshes`)."""
+    scheme, sep, rest = name.partition("://")
+    if sep and scheme == "package":
+        pkg, _, inner = rest.partition("/")
+        root = _package_folder(pkg, base, packages)
+        if root is None:
+            raise URDFError(f"{source}: mesh {name!r}: package {pkg!r} is not known (not a folder of that "
+                            "name above the URDF, nor on ROS_PACKAGE_PATH)")
+        where, path = f"package {pkg!r} ({root})", (root / inner).resolve()
+    elif sep or name.startswith("file:"):
+        raise URDFError(f"{source}: mesh {name!r}: only paths in the URDF's folder and package:// names "
+                        f"are read, not {scheme or 'file'}:// addresses")
+    else:
+        root, where = base, f"the URDF's folder ({base})"
+        path = (base / name).resolve()
+    if not path.is_relative_to(root):
+        raise URDFError(f"{source}: mesh {name!r} is outside {where}; "
+                        "meshes are read only from inside it")
+    return path
+
+
+def _package_folder(pkg, base, packages):
+    """The folder of ROS package ``pkg``: ``packages[pkg]``, else a folder named ``pkg`` that is
+    the URDF's folder or one of its ancestors, else ``ROS_PACKAGE_PATH/pkg`` (or an entry of
+    ROS_PACKAGE_PATH named ``pkg``); None if none."""
+    if not pkg or pkg in (".", ".."):
+        return None
+    if packages and pkg in packages:
+        return Path(packages[pkg]).resolve()
+    for folder in (base, *base.parents):
+        if folder.name == pkg:
+            return folder
+    for entry in filter(None, os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep)):
+        entry = Path(entry).resolve()
+        for cand in (entry if entry.name == pkg else None, entry / pkg):
+            if cand is not None and cand.is_dir():
+                return cand
+    return None

@@ -49,7 +49,8 @@ def add_parser(sub):
                    help="initial absolute angle θ_I of a joint not on the axes, rad (repeatable; default 0)")
     add_sim_options(p, base=DEFAULT_OPTIONS, fields=SIM_FIELDS, title="runs (fixed-step RK4)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="local processes for point-by-point controllers (default: this process)")
+                   help="local processes for point-by-point controllers (default: this process); for the "
+                        "batch engine (LQR, none), its threads (default: every core)")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="run point-by-point controllers on this Dask distributed scheduler")
     add_connect_timeout(p)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 
+from ..errors import ParameterError
 from .common import add_model_options, model_from_args
 
 
@@ -25,7 +26,7 @@ def add_parser(sub):
     p.add_argument("--no-browser", action="store_true", help="do not open a web browser")
     p.add_argument("--seconds", type=float, default=None, metavar="S",
                    help="keep the live viewer up for S seconds (default: until Ctrl-C)")
-    p.add_argument("--host", default="127.0.0.1", metavar="ADDR",
+    p.add_argument("--host", default=None, metavar="ADDR",
                    help="address the live viewer listens on (default 127.0.0.1: this machine only; "
                         "0.0.0.0 (every IPv4 interface) or :: (IPv6) lets anyone on the network watch, "
                         "with a warning)")
@@ -34,10 +35,16 @@ def add_parser(sub):
 
 def run(args):
     try:
-        from ..viewer import check_host, check_page_path, show
+        from ..viewer import DEFAULT_HOST, check_host, check_page_path, show
     except ImportError as exc:  # pragma: no cover - only without meshcat
         print(f"balance-pin: error: {exc}", file=sys.stderr)
         return 1
+    if args.html is not None:
+        ignored = [f for f, v in (("--host", args.host), ("--seconds", args.seconds)) if v is not None]
+        if ignored:
+            raise ParameterError(f"{' and '.join(ignored)} set the live viewer; --html writes a page and "
+                                 f"starts no viewer (drop {' and '.join(ignored)} or --html)")
+    args.host = DEFAULT_HOST if args.host is None else args.host
     check_host(args.host)  # bad input fails before the model is built
     if args.html is not None:
         check_page_path(args.html, args.force)

@@ -53,7 +53,7 @@ def _ensure_all():
 def make_controller(name, model, **options):
     """Build the controller ``name`` for ``model`` (options are the controller's);
     see :func:`balance_pin.control.base.make_controller`."""
-    _ensure(name) if name in CONTROLLER_MODULES else _ensure_all()  # error lists every name
+    _ensure(name) if isinstance(name, str) and name in CONTROLLER_MODULES else _ensure_all()  # error lists every name
     return base.make_controller(name, model, **options)
 
 

@@ -6,7 +6,7 @@ import inspect
 
 import numpy as np
 
-from ..errors import UnknownNameError
+from ..errors import ParameterError, UnknownNameError
 from ..sim.feedback import LinearFeedback
 
 #: name → ``factory(model, **options) -> Controller``
@@ -27,9 +27,27 @@ def register(name):
 
 def make_controller(name, model, **options):
     """Build the controller ``name`` for ``model`` (options are the controller's)."""
-    if name not in CONTROLLERS:
+    if not isinstance(name, str) or name not in CONTROLLERS:
         raise UnknownNameError(f"unknown controller {name!r}; valid controllers: {', '.join(CONTROLLERS)}")
-    return CONTROLLERS[name](model, **options)
+    factory = CONTROLLERS[name]
+    unknown = [k for k in options if k == "model" or not _takes(factory, k)]
+    if unknown:
+        raise ParameterError(f"controller {name!r} takes no option {', '.join(map(repr, unknown))}; its "
+                             f"options: {', '.join(_options(factory)) or 'none'}")
+    return factory(model, **options)
+
+
+def _options(factory):
+    """The option names ``factory(model, **options)`` takes (see :func:`_takes`)."""
+    named = [k for k, p in inspect.signature(factory).parameters.items()
+             if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and k != "model"]
+    cls = getattr(factory, "__self__", None)
+    if isinstance(cls, type) and any(p.kind is inspect.Parameter.VAR_KEYWORD
+                                     for p in inspect.signature(factory).parameters.values()):
+        named += [k for k, p in inspect.signature(cls.__init__).parameters.items()
+                  if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+                  and k not in ("self", "model", "design") and k not in named]
+    return named
 
 
 def with_torque_limit(name, options, torque_limit):
@@ -145,7 +163,7 @@ class ZeroController(Controller):
         self._u = np.zeros(nu)
 
     @classmethod
-    def from_model(cls, model, **options):
+    def from_model(cls, model):
         return cls(model.nu, model.pin_model.nv)
 
     def __call__(self, t, x):

@@ -152,8 +152,7 @@ def reproduce(out_dir, *, quick=False, full=False, force=False, jobs=None, progr
     if quick and full:
         raise BalancePinError("choose at most one of quick and full")
     t_start = time.perf_counter()
-    out = Path(out_dir)
-    check_output_dir(out, what=f"--out {out}")
+    out = check_output_dir(out_dir, what=f"--out {out_dir}")  # before Path(): Path('') is '.'
     scenarios, models = _select(quick)
     scenario_runs = plan_scenario_runs(scenarios, models)
     diag_models = tuple(m for m in models if m.startswith("thesis"))

@@ -330,6 +330,8 @@ class _Run:
         t_eval = numerics.merge_times(in_seg, [tb])
         n_rec = len(self.t)
         if not np.all(np.isfinite(self.rhs(ta, x))):
+            if len(self.t) == n_rec and _contains(in_seg, ta):
+                self.record(ta, x)  # the last known state (a run that diverges at t = 0 has one sample)
             return G.DIVERGED, float(ta), f"non-finite dynamics at t = {ta:g} s"
         extra = {"max_step": self.delay} if self.delay > 0 else {}  # x(t − τ) is always in the history
         solver = _solver_class(opts.method)(self.rhs, ta, x, tb, rtol=opts.rtol, atol=opts.atol, **extra)
@@ -443,6 +445,9 @@ def _initial_state(x0, n, opts):
     if x0 is None:
         x0 = np.zeros(2 * n)
         x0[0] = 0.1
+    if np.ndim(x0) == 0:  # a scalar would be spread to every angle AND rate
+        raise ShapeError(f"x0 must be the whole initial state, shape ({2 * n},) (θ1…θ{n} rad, θ̇1…θ̇{n} "
+                         f"rad/s), got the scalar {x0!r}")
     x0 = check_vector("x0", x0, 2 * n, unit="rad, rad/s")
     if np.any(np.abs(x0[n:]) >= opts.diverge_rate):
         raise ParameterError(f"x0 rates {x0[n:].tolist()} rad/s must be below diverge_rate = "

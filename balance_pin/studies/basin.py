@@ -42,7 +42,7 @@ from ..sim.numerics import settled
 from ..sim.options import SimOptions, resolve_options
 from ..sim.perturbations import link_names
 from ..sim.simulate import simulate
-from .parallel import map_tasks
+from .parallel import check_executor, map_tasks
 
 __all__ = ["BasinMap", "basin_map", "basin_options", "classify", "SETTLE_ANGLE", "SETTLE_RATE",
            "RECOVERED", "LABEL_COLORS", "OUTLINE_COLORS"]
@@ -535,7 +535,8 @@ def basin_map(model, controller_name="lqr", grid=101, range_=0.6, options=None, 
         Count dynamic recovery ('recovered' alone, today's count; labelled 'dynamic_only'
         in the summary, CSV and PNG) instead of feasible recovery. Both are carried either way.
     workers : int, optional
-        Local processes for point-by-point controllers (default: run in this process).
+        Local processes for point-by-point controllers (default: run in this process);
+        for the batch engine (a linear state feedback), its threads (default: numba's).
         With workers > 1 (or an executor) the model, and the controller if given as
         an object, must pickle.
     executor : optional
@@ -552,7 +553,7 @@ def basin_map(model, controller_name="lqr", grid=101, range_=0.6, options=None, 
     -------
     BasinMap
     """
-    check_model(model, "model"), check_workers(workers, "workers")
+    check_model(model, "model"), check_workers(workers, "workers"), check_executor(executor)
     if not isinstance(dynamic_only, (bool, np.bool_)):
         raise ParameterError(f"dynamic_only must be True or False, got {dynamic_only!r}")
     opts = basin_options(options, **overrides)
@@ -590,16 +591,17 @@ def basin_map(model, controller_name="lqr", grid=101, range_=0.6, options=None, 
     shape = T1.shape
     t0 = time.perf_counter()
     if linear_feedback(ctrl) is not None:
-        dyn = BatchDynamics(model)
+        dyn = BatchDynamics(model, num_threads=workers)
         if dyn.engine != "planar-chain" and opts.delay:
             dyn = None  # the fallback engine has no delay: every cell is a simulate run
             info["engine_note"] = ("the batch engine's pin.abaInParallel fallback has no delay; "
                                    "each cell ran through simulate")
     if dyn is not None:
-        res = _batch(model, x0s, ctrl, opts, dyn, progress=progress)
+        with _threads(workers):  # workers: the batch engine's threads (numba, or abaInParallel's)
+            res = _batch(model, x0s, ctrl, opts, dyn, progress=progress)
         labels, event = res.labels.astype(str), res.event_time
         verdicts = _batch_verdicts(res, shape)
-        info["engine"] = f"batch ({res.engine})"
+        info["engine"] = f"batch ({res.engine})" + ("" if workers is None else f", {workers} threads")
     else:
         spec = (controller, controller_options) if isinstance(controller, str) else (ctrl, None)
         rows = _point_by_point(model, ctrl, spec, [tuple(x) for x in x0s], opts, workers, executor,
@@ -629,11 +631,12 @@ def basin_map(model, controller_name="lqr", grid=101, range_=0.6, options=None, 
             except ValueError:
                 lqr_ctrl = None  # e.g. an uncontrollable linearization: no outline
             if lqr_ctrl is not None and dyn is None:
-                dyn = BatchDynamics(model)
+                dyn = BatchDynamics(model, num_threads=workers)
                 if dyn.engine != "planar-chain" and opts.delay:
                     lqr_ctrl = None  # no batch run of the LQR with a delay on this body: no outline
             if lqr_ctrl is not None:
-                ref = _batch(model, x0s, lqr_ctrl, opts, dyn)
+                with _threads(workers):
+                    ref = _batch(model, x0s, lqr_ctrl, opts, dyn)
                 lqr_region = ref.recovered.reshape(shape)
                 ref_feasible = _batch_verdicts(ref, shape)[0]
                 lqr_feasible = None if ref_feasible is None else lqr_region & ref_feasible
@@ -643,6 +646,28 @@ def basin_map(model, controller_name="lqr", grid=101, range_=0.6, options=None, 
                     x_fixed=None if x_fixed is None else fixed, feasible=feasible,
                     violation_constraint=v_name, violation_time=v_time, violation_amount=v_amount,
                     dynamic_only=bool(dynamic_only), lqr_feasible_recovered=lqr_feasible)
+
+
+class _threads:
+    """Context: numba's thread count limited to ``n`` (None: unchanged) for the batch engine,
+    so ``workers`` is honoured there too (at most numba's NUMBA_NUM_THREADS)."""
+
+    def __init__(self, n):
+        self.n, self.saved = n, None
+
+    def __enter__(self):
+        if self.n is not None:
+            import numba
+
+            self.saved = numba.get_num_threads()
+            numba.set_num_threads(min(int(self.n), numba.config.NUMBA_NUM_THREADS))
+        return self
+
+    def __exit__(self, *exc):
+        if self.saved is not None:
+            import numba
+
+            numba.set_num_threads(self.saved)
 
 
 def _base_of_support(model, opts):

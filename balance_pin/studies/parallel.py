@@ -13,7 +13,7 @@ import os
 
 from ..errors import BalancePinError, ParameterError, check_range, check_workers
 
-__all__ = ["map_tasks", "local_executor", "connect", "CONNECT_TIMEOUT"]
+__all__ = ["map_tasks", "local_executor", "connect", "check_scheduler_address", "CONNECT_TIMEOUT"]
 
 #: Seconds to wait for a Dask scheduler before giving up (distributed's own default is 30 s).
 CONNECT_TIMEOUT = 5.0
@@ -33,6 +33,34 @@ def local_executor(max_workers=None):
                                mp_context=multiprocessing.get_context("forkserver"))
 
 
+#: Address schemes a scheduler is reached by without further set-up (tls/wss need a TLS
+#: security configuration, inproc:// is this process only, ucx:// needs ucx-py).
+SCHEDULER_SCHEMES = ("tcp", "ws")
+
+
+def check_scheduler_address(address):
+    """Return ``address`` if it is 'SCHEME://HOST:PORT' with a scheme of
+    :data:`SCHEDULER_SCHEMES`, a host and a port in [1, 65535]; else raise
+    :class:`ParameterError` in one line (before distributed parses it into a traceback)."""
+    import re
+
+    if not isinstance(address, str) or "://" not in address:
+        raise ParameterError(f"scheduler must be an address like 'tcp://HOST:PORT', got {address!r}")
+    scheme, _, rest = address.partition("://")
+    if scheme not in SCHEDULER_SCHEMES:
+        why = {"tls": "needs a TLS security configuration balance-pin does not pass",
+               "wss": "needs a TLS security configuration balance-pin does not pass",
+               "inproc": "reaches a scheduler inside this process only",
+               "ucx": "needs ucx-py and a UCX set-up"}.get(scheme, "is not a scheme distributed knows")
+        raise ParameterError(f"scheduler address {address!r}: scheme {scheme!r} {why}; use "
+                             f"{' or '.join(s + '://HOST:PORT' for s in SCHEDULER_SCHEMES)}")
+    m = re.fullmatch(r"(\[[0-9a-fA-F:.]+\]|[^\s:/\[\]]+):(\d{1,5})", rest)
+    if not m or not 1 <= int(m.group(2)) <= 65535:
+        raise ParameterError(f"scheduler address {address!r} must be {scheme}://HOST:PORT with a port "
+                             f"in [1, 65535]")
+    return address
+
+
 def connect(address, timeout=CONNECT_TIMEOUT):
     """A ``distributed.Client`` connected to the scheduler at ``address``.
 
@@ -49,16 +77,32 @@ def connect(address, timeout=CONNECT_TIMEOUT):
         The address is malformed or the scheduler does not answer within ``timeout``.
     """
     timeout = check_range("connect timeout", timeout, 1e-3, 3600.0, unit="s")
-    if not isinstance(address, str) or "://" not in address:
-        raise ParameterError(f"scheduler must be an address like 'tcp://HOST:PORT', got {address!r}")
+    check_scheduler_address(address)
     from distributed import Client
 
     try:
         return Client(address, timeout=f"{timeout}s")
+    except (ValueError, TypeError) as exc:  # an address distributed parses differently from us
+        raise ParameterError(f"scheduler address {address!r} is not usable ({str(exc).splitlines()[0]})") from None
     except (OSError, TimeoutError) as exc:  # refused, unreachable, or no answer in time
         raise BalancePinError(f"cannot reach the Dask scheduler at {address} within {timeout:g} s "
                               f"({type(exc).__name__}); is it running? (--connect-timeout S to wait longer)"
                               ) from None
+
+
+def check_executor(executor):
+    """Return ``executor`` if :func:`map_tasks` can use it (None, 'serial', a scheduler address,
+    a ``concurrent.futures.Executor`` or a ``distributed.Client``), else raise
+    :class:`ParameterError` before any work starts."""
+    if executor is None or executor == "serial" or _is_dask_client(executor) or hasattr(executor, "submit"):
+        return executor
+    if isinstance(executor, str):
+        if "://" not in executor:
+            raise ParameterError(f"executor must be 'serial' or a scheduler address like "
+                                 f"'tcp://HOST:PORT', got {executor!r}")
+        return check_scheduler_address(executor)
+    raise ParameterError(f"executor must be None, 'serial', a scheduler address, a "
+                         f"concurrent.futures.Executor or a distributed.Client, got {executor!r}")
 
 
 def _is_dask_client(executor):
@@ -97,6 +141,7 @@ def map_tasks(fn, items, executor=None, *, max_workers=None, progress=False, des
             if "://" not in executor:
                 raise ParameterError(f"executor must be 'serial' or a scheduler address like "
                                      f"'tcp://HOST:PORT', got {executor!r}")
+            check_scheduler_address(executor)
             with connect(executor) as client:
                 return _map_dask(client, fn, items, bar)
         if executor is None:

@@ -11,6 +11,7 @@ in N. Overlays are drawn in the motion plane just in front of the body (y =
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,7 +32,25 @@ def visual_geometry(model):
     """The URDF's visual ``pin.GeometryModel`` of ``model`` (``model.urdf`` is the XML)."""
     if not getattr(model, "urdf", None):
         raise ParameterError(f"model {getattr(model, 'name', model)!r} has no URDF string to draw")
-    return pin.buildGeomFromUrdfString(model.pin_model, model.urdf, pin.GeometryType.VISUAL)
+    # load_urdf made every mesh an absolute path inside the URDF's folder (or its package);
+    # a missing or unreadable one is one line here, not hpp-fcl's exception and stderr lines
+    from lxml import etree
+
+    from ..body.validation import _stderr_captured
+
+    if "<mesh" in model.urdf:
+        for mesh in etree.fromstring(model.urdf.encode()).iter("mesh"):
+            name = mesh.get("filename", "")
+            if not (os.path.isabs(name) and os.path.isfile(name)):
+                raise ParameterError(f"model {model.name!r}: mesh {name!r} is not a file; the viewer "
+                                     "cannot draw it")
+    with _stderr_captured() as said:
+        try:
+            return pin.buildGeomFromUrdfString(model.pin_model, model.urdf, pin.GeometryType.VISUAL)
+        except Exception as exc:  # hpp-fcl / assimp: ValueError, RuntimeError with their own text
+            failure = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    raise ParameterError(f"model {model.name!r}: the viewer cannot read its visuals ({failure}"
+                         + (f"; {said().strip().splitlines()[0]}" if said().strip() else "") + ")")
 
 
 def _upright_extent(model, geom_model):

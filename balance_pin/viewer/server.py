@@ -76,7 +76,25 @@ def check_host(host):
     except ValueError:
         raise ParameterError(f"host must be an IP address (e.g. 127.0.0.1, 0.0.0.0, ::) or "
                              f"'localhost', got {host!r}") from None
+    _check_bindable(addr)
     return str(addr), addr.is_loopback
+
+
+def _check_bindable(addr):
+    """Raise :class:`ParameterError` unless this machine can listen on ``addr`` (an address of
+    another machine, 8.8.8.8, or a link-local one it does not have would otherwise make
+    meshcat's port search fail on every port with its own exception)."""
+    import socket
+
+    family = socket.AF_INET6 if addr.version == 6 else socket.AF_INET
+    try:
+        with socket.socket(family, socket.SOCK_STREAM) as sock:
+            sock.bind((str(addr), 0))
+    except OSError as exc:
+        kind = " (link-local)" if addr.is_link_local else ""
+        raise ParameterError(f"host {str(addr)!r}{kind} is not an address of this machine, so the viewer "
+                             f"cannot listen on it ({exc.strerror or exc}); use 127.0.0.1, 0.0.0.0 or "
+                             "one of this machine's addresses") from None
 
 
 def start_server(timeout=30.0, host=DEFAULT_HOST):
