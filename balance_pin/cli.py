@@ -69,17 +69,43 @@ def _command_in(argv):
     return None
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (a job scheduler's or ``timeout``'s stop), raised in the main thread so that it
+    unwinds like Ctrl-C: worker processes are ended and temporary folders removed."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
+def _handle_sigterm():
+    """Install :func:`_on_sigterm` for SIGTERM (main thread only); returns the previous handler
+    (None if not installed)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGTERM, _on_sigterm)
+
+
 def main(argv=None):
-    """Entry point; returns the exit status."""
+    """Entry point; returns the exit status (130 after Ctrl-C, 143 after SIGTERM)."""
+    import signal
+
     argv = sys.argv[1:] if argv is None else list(argv)
     name = _command_in(argv)
     parser = build_parser(() if name is None else (name,))
+    previous = _handle_sigterm()
     try:
         args = parser.parse_args(argv)
         return int(args._run(args) or 0)
     except (BalancePinError, FileExistsError) as exc:
         print(f"balance-pin: error: {exc}", file=sys.stderr)
         return 2
+    except Terminated:
+        print("balance-pin: terminated (SIGTERM)", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print("balance-pin: interrupted", file=sys.stderr)
         return 130
@@ -90,6 +116,9 @@ def main(argv=None):
         where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
         print(f"balance-pin: error: {exc.strerror or exc}{where}", file=sys.stderr)
         return 2
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 def _silence_stdout():

@@ -111,6 +111,18 @@ CLI_CASES = [
      "is a FIFO (named pipe), not a regular file"),
     (["urdf", "-o", "{tmp}/fifo", "--force"], 2, "not a regular file"),
     (["reproduce", "--quick", "--out", ""], 2, "needs a folder name"),
+    # perturbations that never act, values that were truncated, flags a --set made inert
+    (["simulate", "--model", "thesis-case2", "--t-final", "0.1", "--torque-pulse", "20,0.05,0"], 2,
+     "torque pulse duration must be at least 1e-06 s"),
+    (["simulate", "--model", "thesis-case2", "--t-final", "0.1", "--push", "50,0.05,0,0.3"], 2,
+     "push duration must be at least 1e-06 s"),
+    (["sweep", "--vary", "basin_grid=2.5", "--t-final", "0.1", "--serial", "--no-progress"], 2,
+     "basin_grid= takes whole numbers (points per axis), got '2.5'"),
+    (["sweep", "--vary", "theta1=0.05", "--set", "integrator=adaptive", "--dt", "0.01", "--t-final", "0.1",
+      "--serial", "--no-progress"], 2, "--dt applies only with --integrator rk4 or compiled; this run uses "
+                                       "--set integrator=adaptive"),
+    (["sweep", "--vary", "theta1=0.05", "--set", "integrator=rk4", "--rtol", "1e-6", "--t-final", "0.1",
+      "--serial", "--no-progress"], 2, "--rtol applies only with --integrator adaptive"),
 ]
 
 
@@ -290,3 +302,181 @@ def test_reproduce_out_symlink_keeps_the_users_folder(tmp_path, monkeypatch):
         assert link.is_symlink() and link.resolve() == mine.resolve()
         assert sorted(p.name for p in tmp_path.iterdir()) == ["LINK", "mine"]
         (mine / "report.md").unlink()
+
+
+# -- Ctrl-C and SIGTERM on commands with workers: the workers end, nothing is left behind ------
+import signal  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+
+#: Long enough that the workers are busy when the signal comes (point-by-point controller).
+LONG = {
+    "basin": ["basin", "--model", "thesis-case2", "--controller", "thesis-energy", "--grid", "15",
+              "--t-final", "5", "--workers", "2", "--no-progress", "--no-lqr-outline", "--out", "{tmp}/maps"],
+    "sweep": ["sweep", "--set", "controller=thesis-energy", "--vary",
+              "theta1=" + ",".join(f"{0.01 * k:g}" for k in range(1, 41)), "--t-final", "5", "--workers", "2",
+              "--no-progress"],
+    "reproduce": ["reproduce", "--quick", "--out", "{tmp}/report", "--jobs", "2", "--no-progress"],
+}
+
+
+def _descendants(proc):
+    import psutil
+
+    try:
+        return psutil.Process(proc.pid).children(recursive=True)
+    except psutil.NoSuchProcess:
+        return []
+
+
+@pytest.mark.parametrize("command, sig", [("basin", signal.SIGTERM), ("basin", signal.SIGINT),
+                                          ("sweep", signal.SIGTERM), ("reproduce", signal.SIGTERM)])
+def test_signal_ends_the_workers_and_cleans_up(command, sig, tmp_path):
+    """The command is signalled once its worker processes run tasks; it must exit within 60 s
+    (not after the queued tasks: minutes), with 143 (SIGTERM) or 130 (SIGINT), leave no process
+    of its tree alive, and no staging folder (reproduce's report folder stays absent)."""
+    import psutil
+
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in LONG[command]]
+    p = subprocess.Popen([sys.executable, "-m", "balance_pin.cli", *argv], cwd=tmp_path,
+                         env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 600
+        busy = []
+        while time.monotonic() < deadline and p.poll() is None:
+            # the pool's workers: grandchildren (through the fork server) using CPU
+            kids = _descendants(p)
+            busy = [k for k in kids if _cpu(k) > 0.5]
+            if len(kids) >= 3 and busy and (command != "reproduce" or _staged(tmp_path)):
+                break
+            time.sleep(1.0)
+        assert p.poll() is None, "the command ended before it could be signalled: " + p.stderr.read()
+        assert busy, "no busy worker process found"
+        tree = _descendants(p)
+        t0 = time.monotonic()
+        p.send_signal(sig)
+        out, err = p.communicate(timeout=120)
+        waited = time.monotonic() - t0
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == (143 if sig == signal.SIGTERM else 130), err
+    assert waited < 60, f"{waited:.1f} s to exit"
+    assert err.strip().splitlines()[-1] in ("balance-pin: terminated (SIGTERM)", "balance-pin: interrupted"), err
+    gone, alive = psutil.wait_procs(tree, timeout=10)
+    assert not alive, f"orphans left: {[(q.pid, q.name()) for q in alive]}"
+    left = sorted(q.name for q in tmp_path.iterdir())
+    assert not any(n.startswith(STAGING_PREFIX) for n in left), left
+    if command == "reproduce":
+        assert "report" not in left
+
+
+def _cpu(proc):
+    try:
+        return proc.cpu_times().user
+    except Exception:  # psutil.NoSuchProcess / AccessDenied: a process that just ended
+        return 0.0
+
+
+def _staged(folder):
+    return any(q.name.startswith(STAGING_PREFIX) for q in folder.iterdir())
+
+
+# -- the API: one-line ValueError subclasses naming the value ---------------------------------
+class _NaNController:
+    name = "nan"
+
+    def __init__(self, after=0.0):
+        self.after = after
+
+    def __call__(self, t, x):
+        return np.array([np.nan if t >= self.after else 0.0])
+
+
+@pytest.mark.parametrize("integrator", ["adaptive", "rk4"])
+@pytest.mark.parametrize("after", [0.0, 0.2])
+def test_nan_controller_ends_the_run_as_diverged(integrator, after):
+    """NaN from t = 0 (the run had no sample: 'cannot reshape array of size 0') or from 0.2 s:
+    the run ends 'diverged' at the first non-finite instant, within one step of it (RK4's
+    step is 1 ms; the adaptive solver's stage times may precede 0.2 s by one step)."""
+    m = bp.load("thesis-case2")
+    r = bp.simulate(m, _NaNController(after), x0=(0.05, 0.0, 0.0, 0.0), t_final=0.5, integrator=integrator)
+    assert r.outcome == "diverged"
+    assert r.event_time == pytest.approx(after, abs=0.01)
+    assert len(r.t) >= 1 and np.all(np.isfinite(r.x))
+    assert r.feasible is not None  # the verdict object is built on the samples it has
+
+
+@pytest.mark.parametrize("call, cls, fragment", [
+    (lambda m: bp.simulate(m, None, x0=0.1), bp.errors.ShapeError, "got the scalar 0.1"),
+    (lambda m: bp.load(["x"]), bp.errors.UnknownNameError, "unknown model ['x']"),
+    (lambda m: bp.load("thesis-case2", massKg=60), bp.errors.ParameterError,
+     "unexpected keyword argument 'massKg'; accepted keywords: actuation"),
+    (lambda m: bp.load_urdf(None), bp.errors.BalancePinError, "must be a path"),
+    (lambda m: bp.load_urdf("x.urdf", color="red"), bp.errors.ParameterError, "'color'"),
+    (lambda m: bp.make_controller("lqr", m, q=1), bp.errors.ParameterError,
+     "controller 'lqr' takes no option 'q'; its options: Q, R"),
+    (lambda m: bp.make_controller("none", m, Q=1), bp.errors.ParameterError, "controller 'none' takes no option 'Q'"),
+    (lambda m: bp.make_controller(["lqr"], m), bp.errors.UnknownNameError, "unknown controller ['lqr']"),
+    (lambda m: bp.basin_map(m, "lqr", grid=3, executor=42, t_final=0.1), bp.errors.ParameterError,
+     "executor must be None, 'serial'"),
+    (lambda m: bp.basin_map(m, "lqr", grid=3, executor="tcp://127.0.0.1:abc", t_final=0.1), bp.errors.ParameterError,
+     "port in [1, 65535]"),
+    (lambda m: bp.sweep({"basin_grid": [2.5]}, base={"t_final": 0.1}, executor="serial"), bp.errors.ParameterError,
+     "grid must be an integer in [2, 1001], got 2.5"),
+])
+def test_api_bad_input_is_a_value_error_naming_it(call, cls, fragment):
+    m = bp.load("thesis-case2")
+    with pytest.raises(cls) as info:
+        call(m)
+    assert isinstance(info.value, ValueError) and fragment in str(info.value)
+    assert len(str(info.value).splitlines()) == 1
+
+
+def test_controller_options_still_reach_the_controller():
+    """The positive control of the keyword checks: options through **options of from_model
+    (contact-mpc's horizon_nodes) and named ones (lqr's Q) are taken."""
+    m = bp.load("thesis-case2")
+    a, b = bp.make_controller("lqr", m, Q=np.eye(4)), bp.make_controller("lqr", m)
+    assert not np.allclose(a.K, b.K, rtol=0.1)  # Q = I against the thesis's 500, 6500: other gains
+    p = bp.load("subject-prisms", actuation="ankle+hip")
+    assert bp.make_controller("contact-mpc", p, horizon_nodes=10).N == 10
+
+
+def test_workers_set_the_batch_engines_threads(monkeypatch):
+    """The LQR's map runs on the batch engine: workers=1 runs it on one numba thread (not
+    ignored), and the engine line says so; the map equals the one on every thread."""
+    import numba
+
+    import balance_pin.studies.basin as basin
+
+    seen = []
+    real = basin._batch
+
+    def spy(*a, **k):
+        seen.append(numba.get_num_threads())
+        return real(*a, **k)
+
+    monkeypatch.setattr(basin, "_batch", spy)
+    m = bp.load("thesis-case2")
+    one = bp.basin_map(m, "lqr", grid=5, t_final=0.5, workers=1, compare_lqr=False)
+    every = bp.basin_map(m, "lqr", grid=5, t_final=0.5, compare_lqr=False)
+    assert seen == [1, numba.config.NUMBA_NUM_THREADS]
+    assert one.info["engine"].endswith(", 1 threads") and "threads" not in every.info["engine"]
+    assert (one.labels == every.labels).all()
+    assert numba.get_num_threads() == numba.config.NUMBA_NUM_THREADS  # restored
+
+
+def test_urdfdom_error_lines_are_reduced_to_one(tmp_path, capfd):
+    """A URDF urdfdom refuses but the XML checks pass (a joint whose parent link does not
+    exist): urdfdom's own 'Error:' lines do not reach stderr; the one line carries its reason."""
+    bad = _edit('<parent link="legs"/>', '<parent link="no_such_link"/>')
+    (tmp_path / "a.urdf").write_text(bad)
+    from balance_pin.cli import main
+
+    assert main(["linearize", "--urdf", str(tmp_path / "a.urdf")]) == 2
+    err = capfd.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Pinocchio cannot read it" in lines[0] and "urdfdom:" in lines[0], err

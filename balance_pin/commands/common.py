@@ -367,14 +367,15 @@ _ONLY_WITH = {"dt": ("integrator", ("rk4", "compiled")), "rtol": ("integrator", 
               "control_rate": ("control_mode", "zoh")}
 
 
-def sim_options_from_args(args, varied=()):
+def sim_options_from_args(args, varied=(), fixed=None):
     """The :class:`SimOptions` of :func:`add_sim_options`'s flags (given flags replace the
     command's defaults, and those replace the ``--preset``'s: saturation at the body's
     torque limits and its delay, the settings :func:`balance_pin.sim.options.body_options`
     gives the loaded model); invalid values raise the options' ParameterError, and so does
     a flag the run would ignore (``--dt`` with the adaptive integrator, ``--rtol``,
     ``--atol`` or ``--method`` with RK4), unless its governing option is in ``varied``
-    (a sweep's per-scenario keys)."""
+    (a sweep's per-scenario keys). ``fixed``: option → the one value every scenario gives it
+    (a sweep's ``--set``), checked in place of the flags' value."""
     base = args._sim_base
     preset = getattr(args, "preset", None)
     if preset is not None and getattr(args, "model", None) is not None:
@@ -394,12 +395,15 @@ def sim_options_from_args(args, varied=()):
     if "control_rate" in given and "control_mode" not in given:
         given["control_mode"] = "zoh"
     options = base.replace(**given) if given else base
+    fixed = {} if fixed is None else fixed
     for name, (gov, needed) in _ONLY_WITH.items():
         needed = (needed,) if isinstance(needed, str) else needed
-        if name in given and gov not in varied and getattr(options, gov) not in needed:
+        value = fixed[gov] if gov in fixed else getattr(options, gov)
+        if name in given and gov not in varied and value not in needed:
             flag = _SIM_ARGS[name][0]
+            where = f"--set {gov}={value}" if gov in fixed else f"{_SIM_ARGS[gov][0]} {value}"
             raise ParameterError(f"{flag} applies only with {_SIM_ARGS[gov][0]} {' or '.join(needed)}; this run "
-                                 f"uses {_SIM_ARGS[gov][0]} {getattr(options, gov)}")
+                                 f"uses {where}")
     if "settle_hold" in given and "t_final" not in varied and options.settle_hold > options.t_final:
         raise ParameterError(f"--settle-hold must be at most --t-final = {options.t_final:g} s (no run could "
                              f"be 'stabilized'), got {options.settle_hold:g} s")

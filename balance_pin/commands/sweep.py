@@ -32,7 +32,11 @@ def _value(key, text):
         raise ParameterError(f"--vary {key}= takes numbers, got {text!r}") from None
     if not math.isfinite(v):
         raise ParameterError(f"--vary {key}= takes finite numbers, got {text!r}")
-    return int(v) if key == "basin_grid" else v
+    if key == "basin_grid":
+        if not v.is_integer():  # int() would truncate 2.5 to 2
+            raise ParameterError(f"basin_grid= takes whole numbers (points per axis), got {text!r}")
+        return int(v)
+    return v
 
 
 def _assignment(text):
@@ -115,7 +119,8 @@ def run(args):
             flag = "--" + name.replace("_", "-")
             raise ParameterError(f"{flag} and {name}= in --vary/--set both set {name}; give it once")
     out = None if args.out is None else check_output_path(args.out, args.force, what=f"--out {args.out!r}")
-    options = sim_options_from_args(args, varied=set(grid) | set(base))
+    # a key --set gives one value: a flag it makes inert (--dt with integrator=adaptive) is refused too
+    options = sim_options_from_args(args, varied=set(grid), fixed=base)
     t0 = time.perf_counter()
     with scheduler_client(args) as client:
         rows = sweep(grid, base=base, options=options, dynamic_only=args.dynamic_only,

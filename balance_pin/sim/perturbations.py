@@ -152,6 +152,19 @@ def pulse_direction(model, channel):
         f"{model.name!r} ({', '.join(names)}) or theta1…theta{n}, got {c!r}")
 
 
+#: Shortest pulse or push accepted, s (one of duration 0 would never act).
+MIN_DURATION = 1e-6
+
+
+def _check_duration(field, value):
+    """A pulse's or push's duration: a number in [MIN_DURATION, 1e6] s, 0 named as never acting."""
+    d = check_range(field, value, 0.0, 1e6, unit="s")
+    if d < MIN_DURATION:
+        raise ParameterError(f"{field} must be at least {MIN_DURATION:g} s (a perturbation of duration "
+                             f"{d:g} s never acts), got {d:g} s")
+    return d
+
+
 def _check_time(field, value):
     return check_range(field, value, 0.0, 1e6, unit="s")
 
@@ -183,7 +196,7 @@ class TorquePulse:
     def __post_init__(self):
         check_range("torque pulse amplitude", self.amplitude, -1e5, 1e5, unit="N·m")
         _check_time("torque pulse start", self.start)
-        check_range("torque pulse duration", self.duration, 0.0, 1e6, unit="s")
+        _check_duration("torque pulse duration", self.duration)
         if not ((isinstance(self.channel, (int, np.integer)) and not isinstance(self.channel, bool))
                 or isinstance(self.channel, str)):
             raise UnknownNameError(f"torque pulse channel must be an input index or a name, got {self.channel!r}")
@@ -227,7 +240,7 @@ class Push:
     def __post_init__(self):
         check_range("push force", self.force, -1e5, 1e5, unit="N")
         _check_time("push start", self.start)
-        check_range("push duration", self.duration, 0.0, 1e6, unit="s")
+        _check_duration("push duration", self.duration)
         check_range("push height", self.height, -10.0, 10.0, unit="m")
         if not (isinstance(self.link, str) or (isinstance(self.link, (int, np.integer))
                                                and not isinstance(self.link, bool))):

@@ -10,27 +10,52 @@ this process. A script that uses local processes needs an
 from __future__ import annotations
 
 import os
+from concurrent.futures import ProcessPoolExecutor
 
 from ..errors import BalancePinError, ParameterError, check_range, check_workers
 
-__all__ = ["map_tasks", "local_executor", "connect", "check_scheduler_address", "CONNECT_TIMEOUT"]
+__all__ = ["map_tasks", "local_executor", "LocalPool", "check_executor", "connect", "check_scheduler_address", "CONNECT_TIMEOUT"]
 
 #: Seconds to wait for a Dask scheduler before giving up (distributed's own default is 30 s).
 CONNECT_TIMEOUT = 5.0
 
 
+class LocalPool(ProcessPoolExecutor):
+    """A ``ProcessPoolExecutor`` that, left by an exception (Ctrl-C, SIGTERM through
+    :func:`balance_pin.cli.main`, an error), cancels the queued tasks and ends its worker
+    processes at once instead of waiting for every queued task to run."""
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            return super().__exit__(exc_type, exc, tb)
+        self.stop_now()
+        return False
+
+    def stop_now(self):
+        """Cancel what is queued, terminate the workers (running tasks are lost), reap them."""
+        procs = list((getattr(self, "_processes", None) or {}).values())
+        self.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            if p.is_alive():
+                p.terminate()
+        for p in procs:
+            p.join(timeout=10)
+            if p.is_alive():
+                p.kill()
+
+
 def local_executor(max_workers=None):
-    """A ``ProcessPoolExecutor`` on the 'forkserver' start method (fork is unsafe
-    once the batch engine's OpenMP threads have run in this process).
+    """A :class:`LocalPool` (``ProcessPoolExecutor``) on the 'forkserver' start method (fork
+    is unsafe once the batch engine's OpenMP threads have run in this process); an exception
+    leaving its ``with`` block ends its workers at once.
 
     ``max_workers``: None (the CPU count) or an int >= 1.
     """
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
 
     check_workers(max_workers, "max_workers")
-    return ProcessPoolExecutor(max_workers=max_workers or os.cpu_count() or 1,
-                               mp_context=multiprocessing.get_context("forkserver"))
+    return LocalPool(max_workers=max_workers or os.cpu_count() or 1,
+                     mp_context=multiprocessing.get_context("forkserver"))
 
 
 #: Address schemes a scheduler is reached by without further set-up (tls/wss need a TLS
@@ -162,9 +187,16 @@ def _map_executor(pool, fn, items, bar):
 
     futs = {pool.submit(fn, it): i for i, it in enumerate(items)}
     out = [None] * len(items)
-    for fut in as_completed(futs):
-        out[futs[fut]] = fut.result()
-        bar.update(1)
+    try:
+        for fut in as_completed(futs):
+            out[futs[fut]] = fut.result()
+            bar.update(1)
+    except BaseException:  # interrupted or a task failed: what has not started never will
+        for fut in futs:
+            fut.cancel()
+        if isinstance(pool, LocalPool):
+            pool.stop_now()
+        raise
     return out
 
 
@@ -174,7 +206,11 @@ def _map_dask(client, fn, items, bar):
     futs = client.map(fn, items, pure=False)
     index = {f.key: i for i, f in enumerate(futs)}
     out = [None] * len(items)
-    for fut in as_completed(futs):
-        out[index[fut.key]] = fut.result()
-        bar.update(1)
+    try:
+        for fut in as_completed(futs):
+            out[index[fut.key]] = fut.result()
+            bar.update(1)
+    except BaseException:
+        client.cancel(futs)  # the cluster's workers drop the tasks of an interrupted map
+        raise
     return out

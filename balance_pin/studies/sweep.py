@@ -167,7 +167,10 @@ def run_scenario(scenario, options=None, dynamic_only=False):
                                if getattr(base, f) == getattr(DEFAULT_OPTIONS, f)})
     opts = resolve_options(base, **{k: s[k] for k in _SIM_KEYS if k in s})
     if "basin_grid" in s or "basin_range" in s:
-        bmap = basin_map(model, ctrl_name, grid=int(s.get("basin_grid", 21)),
+        grid = s.get("basin_grid", 21)
+        if isinstance(grid, float) and grid.is_integer():
+            grid = int(grid)  # 21.0 from a table is 21; 2.5 is refused by basin_map, not truncated
+        bmap = basin_map(model, ctrl_name, grid=grid,
                          range_=float(s.get("basin_range", 0.6)), options=opts,
                          controller_options=ctrl_opts, compare_lqr=False, dynamic_only=dynamic_only)
         feasible = bmap.feasible_recovered
