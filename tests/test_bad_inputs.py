@@ -480,3 +480,64 @@ def test_urdfdom_error_lines_are_reduced_to_one(tmp_path, capfd):
     err = capfd.readouterr().err
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "Pinocchio cannot read it" in lines[0] and "urdfdom:" in lines[0], err
+
+
+# -- issue 20 §1: cross-field rules live in SimOptions (the API refuses what the CLI refuses) ---
+def test_cross_field_rules_in_sim_options():
+    from balance_pin.sim.options import DEFAULT_DT, SimOptions
+
+    with pytest.raises(bp.errors.ParameterError, match=r"settle_hold must be at most t_final = 1 s .*got 5 s"):
+        SimOptions(t_final=1.0, settle_hold=5.0)
+    with pytest.raises(bp.errors.ParameterError, match="dt applies only with integrator 'rk4' or 'compiled'"):
+        SimOptions(integrator="adaptive", dt=0.05)
+    with pytest.raises(bp.errors.ParameterError, match="dt applies only"):
+        bp.simulate(bp.load("thesis-case2"), None, x0=(0.05, 0, 0, 0), t_final=0.1, dt=0.01)
+    with pytest.raises(bp.errors.ParameterError, match="dt applies only"):
+        SimOptions(integrator="rk4", dt=0.01).replace(integrator="adaptive")
+    # the positive controls: defaults are not "given", the rules' own boundaries are accepted
+    assert SimOptions(t_final=0.5).settle_hold == 1.0  # the default hold, shortened runs still build
+    assert SimOptions(t_final=1.0, settle_hold=1.0).settle_hold == 1.0
+    assert SimOptions(integrator="rk4", dt=0.05).dt == 0.05
+    assert SimOptions(integrator="compiled", dt=0.002).dt == 0.002
+    assert SimOptions(integrator="adaptive").dt == DEFAULT_DT
+
+
+def test_sweep_varying_the_integrator_with_a_step(capsys):
+    """--vary integrator=adaptive,rk4 --dt 0.01: the RK4 scenario takes the 10 ms steps, the
+    adaptive one its own (the sweep's step is not carried into it, where SimOptions would refuse it)."""
+    code, out, err = cli_run(["sweep", "--vary", "integrator=adaptive,rk4", "--dt", "0.01", "--t-final", "0.2",
+                              "--serial", "--no-progress", "--json"], capsys)
+    assert code == 0, err
+    import json
+
+    rows = json.loads(out)["rows"]
+    assert [r["integrator"] for r in rows] == ["adaptive", "rk4"]
+    assert all(r["outcome"] for r in rows)
+
+
+# -- issue 20 §1: a preset means the same in the API and the CLI --------------------------------
+def test_preset_runs_the_same_in_the_api_and_the_cli(capsys):
+    """sagittal-2link with the physiological preset, LQR, θ1 = 0.02 rad, 0.5 s: bp.simulate
+    without options runs the preset's 0.15 s delay and saturation (as --preset on the CLI),
+    and the two runs' peaks agree to 1e-9 (the same adaptive run); keywords opt out."""
+    import json
+
+    code, out, err = cli_run(["simulate", "--model", "sagittal-2link", "--preset", "physiological", "--theta1", "0.02",
+                              "--t-final", "0.5", "--json"], capsys)
+    assert code == 0, err
+    cli = json.loads(out)
+    m = bp.load("sagittal-2link", preset="physiological")
+    r = bp.simulate(m, bp.make_controller("lqr", m), x0=(0.02, 0.0, 0.0, 0.0), t_final=0.5)
+    api = r.summary()
+    assert api["delay_s"] == cli["delay_s"] == 0.15
+    assert r.options["torque_limit"] == list(m.spec.torque_limits)
+    for k in ("theta2", "dtheta1", "dtheta2"):
+        assert api["peaks"][k] == pytest.approx(cli["peaks"][k], rel=1e-9, abs=1e-12)
+    bare = bp.simulate(m, bp.make_controller("lqr", m), x0=(0.02, 0.0, 0.0, 0.0), t_final=0.5, delay=0.0,
+                       torque_limit=None)
+    assert bare.summary()["delay_s"] == 0.0 and bare.options["torque_limit"] is None
+    assert bare.summary()["peaks"]["theta2"] != pytest.approx(api["peaks"]["theta2"], rel=1e-3)  # it is another run
+    # an explicit options object is used as it is, and basin_map follows simulate
+    assert bp.simulate(m, None, x0=(0.02, 0, 0, 0), options=bp.SimOptions(t_final=0.1)).options["delay"] == 0.0
+    bmap = bp.basin_map(m, "lqr", grid=2, range_=0.02, t_final=0.2, compare_lqr=False)
+    assert bmap.info["delay"] == 0.15 and bmap.info["torque_limit"] == list(m.spec.torque_limits)

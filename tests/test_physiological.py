@@ -66,7 +66,8 @@ def test_verdict_checks_the_bodys_torque_limits():
     m = bp.load("subject-prisms", preset="physiological")
     lim = np.array(m.spec.torque_limits)
     x0 = np.array([0.1, 0.0, 0.0, 0.0])
-    r = simulate(m, make_controller("lqr", m), x0=x0, t_final=3.0)
+    # without the preset's saturation and delay (simulate applies them unless given: issue 20 §1)
+    r = simulate(m, make_controller("lqr", m), x0=x0, t_final=3.0, torque_limit=None, delay=0.0)
     u0 = -lqr(linearize(m)).K @ x0  # the LQR's first command, N·m
     assert np.abs(u0)[0] > lim[0]  # more than the ankles can give
     v = r.violation

@@ -394,20 +394,22 @@ def sim_options_from_args(args, varied=(), fixed=None):
         given["torque_limit"] = lim[0] if len(lim) == 1 else tuple(lim)
     if "control_rate" in given and "control_mode" not in given:
         given["control_mode"] = "zoh"
-    options = base.replace(**given) if given else base
     fixed = {} if fixed is None else fixed
-    for name, (gov, needed) in _ONLY_WITH.items():
+    for name, (gov, needed) in _ONLY_WITH.items():  # before SimOptions: the message names the flags
+        if gov == "control_mode":
+            continue  # SimOptions' own message ("control_rate=... needs control_mode='zoh'")
         needed = (needed,) if isinstance(needed, str) else needed
-        value = fixed[gov] if gov in fixed else getattr(options, gov)
+        value = fixed[gov] if gov in fixed else given.get(gov, getattr(base, gov))
         if name in given and gov not in varied and value not in needed:
             flag = _SIM_ARGS[name][0]
             where = f"--set {gov}={value}" if gov in fixed else f"{_SIM_ARGS[gov][0]} {value}"
             raise ParameterError(f"{flag} applies only with {_SIM_ARGS[gov][0]} {' or '.join(needed)}; this run "
                                  f"uses {where}")
-    if "settle_hold" in given and "t_final" not in varied and options.settle_hold > options.t_final:
-        raise ParameterError(f"--settle-hold must be at most --t-final = {options.t_final:g} s (no run could "
-                             f"be 'stabilized'), got {options.settle_hold:g} s")
-    return options
+    t_final = given.get("t_final", base.t_final)
+    if "settle_hold" in given and "t_final" not in varied and given["settle_hold"] > t_final:
+        raise ParameterError(f"--settle-hold must be at most --t-final = {t_final:g} s (no run could "
+                             f"be 'stabilized'), got {given['settle_hold']:g} s")
+    return base.replace(**given) if given else base
 
 
 def check_unused(args):

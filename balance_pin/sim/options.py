@@ -30,6 +30,8 @@ __all__ = ["SimOptions", "RULES", "torque_capacity", "INTEGRATORS", "CONTROL_MOD
 
 INTEGRATORS = ("adaptive", "rk4", "compiled")
 CONTROL_MODES = ("continuous", "zoh")
+#: RK4 step by default, s.
+DEFAULT_DT = 1e-3
 #: ``solve_ivp`` methods allowed for the adaptive integrator.
 ADAPTIVE_METHODS = ("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA")
 #: s: the output sampling interval when none is given (capped at ``t_final``).
@@ -92,7 +94,8 @@ class SimOptions:
     method : str
         ``solve_ivp`` method (:data:`ADAPTIVE_METHODS`), adaptive only.
     dt : float
-        RK4 step, s ('rk4' and 'compiled').
+        RK4 step, s ('rk4' and 'compiled'); another value than the default with
+        'adaptive' is refused (the run would ignore it).
     rtol, atol : float
         Adaptive tolerances (state in rad, rad/s).
     sample_dt : float or None
@@ -113,7 +116,8 @@ class SimOptions:
     settle_rate : float
         rad/s: the final-rate bound of 'recovered'.
     settle_hold : float
-        s the angles must stay in the band before ``t_final`` for 'stabilized'.
+        s the angles must stay in the band before ``t_final`` for 'stabilized'; a value
+        other than the default must be at most ``t_final``.
     diverge_rate : float
         rad/s; a run whose angular rate reaches it stops as 'diverged' (every engine).
     mu : float
@@ -131,7 +135,7 @@ class SimOptions:
     t_final: float = 10.0
     integrator: str = "adaptive"
     method: str = "DOP853"
-    dt: float = 1e-3
+    dt: float = DEFAULT_DT
     rtol: float = 1e-9
     atol: float = 1e-11
     sample_dt: float | None = None
@@ -186,6 +190,15 @@ class SimOptions:
         if not isinstance(self.linear, (bool, np.bool_)):
             raise ParameterError(f"linear must be True or False, got {self.linear!r}")
         put("linear", bool(self.linear))
+        # cross-field rules: the API refuses what the run would ignore, as the CLI does (a value
+        # left at its default is not "given": SimOptions(t_final=0.5) keeps the 1 s hold default)
+        if self.integrator == "adaptive" and self.dt != DEFAULT_DT:
+            raise ParameterError(f"dt applies only with integrator 'rk4' or 'compiled' (the adaptive solver "
+                                 f"chooses its own steps from rtol and atol), got dt={self.dt:g} s with "
+                                 "integrator='adaptive'")
+        if self.settle_hold != G.SETTLE_HOLD and self.settle_hold > self.t_final:
+            raise ParameterError(f"settle_hold must be at most t_final = {self.t_final:g} s (no run could be "
+                                 f"'stabilized'), got {self.settle_hold:g} s")
 
     # -- derived -----------------------------------------------------------------------
     def replace(self, **changes):
@@ -290,6 +303,23 @@ def body_options(model, base=None):
     if getattr(model.spec, "preset", None) != "physiological":
         return base
     return base.replace(torque_limit=tuple(model.spec.torque_limits), delay=PHYSIOLOGICAL_DELAY.value)
+
+
+#: The settings a body preset implies (:func:`body_options`).
+PRESET_FIELDS = ("torque_limit", "delay")
+
+
+def preset_defaults(model, opts, given=()):
+    """``opts`` with the preset's saturation and delay (:func:`body_options`) in every field of
+    :data:`PRESET_FIELDS` not in ``given``: what ``simulate`` and ``basin_map`` run on
+    ``load(..., preset='physiological')`` when no ``options`` object is passed, the same as
+    ``--preset physiological`` on the command line. Keywords ``torque_limit=None`` or
+    ``delay=0.0`` (``given``), or an explicit ``options``, run without them."""
+    if getattr(model.spec, "preset", None) is None:
+        return opts
+    implied = body_options(model, opts)
+    changes = {f: getattr(implied, f) for f in PRESET_FIELDS if f not in given}
+    return opts.replace(**changes) if changes else opts
 
 
 def torque_capacity(model, opts):

@@ -75,7 +75,8 @@ from ..errors import BalancePinError, ParameterError, ShapeError, check_model
 from .feedback import LinearFeedback
 from . import numerics
 from .numerics import crossing_fraction, rk4_step, settling_time
-from .options import ADAPTIVE_METHODS, CONTROL_MODES, INTEGRATORS, SimOptions, resolve_options, torque_capacity
+from .options import (ADAPTIVE_METHODS, CONTROL_MODES, INTEGRATORS, SimOptions, preset_defaults, resolve_options,
+                      torque_capacity)
 from .perturbations import Disturbances, check_vector
 from .result import OUTCOMES, SimulationResult, StepTrace
 
@@ -478,7 +479,11 @@ def simulate(model, controller=None, x0=None, t_final=None, *, options=None, tor
     options : SimOptions, optional
         Integrator, sampling, control timing, limits, settling thresholds and the
         contact check (see :class:`~balance_pin.sim.options.SimOptions` for each
-        field, its unit and default). Default ``SimOptions()``.
+        field, its unit and default). Default ``SimOptions()``, and on a preset body
+        (``load(..., preset='physiological')``) its saturation and delay
+        (:func:`~balance_pin.sim.options.preset_defaults`, as ``--preset`` on the command
+        line) unless given as keywords (``torque_limit=None, delay=0.0`` for a run
+        without them); an explicit ``options`` is used as it is.
     torque_pulses : sequence of TorquePulse or (amplitude N·m, start s, duration s[, channel])
         External torques; default channel the model's input (see
         :class:`balance_pin.sim.perturbations.TorquePulse`).
@@ -540,7 +545,11 @@ def simulate(model, controller=None, x0=None, t_final=None, *, options=None, tor
     check_model(model, "model")
     if t_final is not None:
         overrides["t_final"] = t_final
+    # a preset body (load(..., preset='physiological')) runs with its saturation and delay unless
+    # they are given, as --preset does on the command line (issue 20 §1)
     opts = resolve_options(options, **overrides)
+    if options is None:
+        opts = preset_defaults(model, opts, given=overrides)
     n = model.pin_model.nv
     x0 = _initial_state(x0, n, opts)
     opts.torque_limits(model.nu)  # the limit's shape against the model's inputs

@@ -39,7 +39,7 @@ from ..sim.batch import BatchDynamics
 from ..sim.batch_adapter import run_batch
 from ..sim.feedback import linear_feedback
 from ..sim.numerics import settled
-from ..sim.options import SimOptions, resolve_options
+from ..sim.options import SimOptions, preset_defaults, resolve_options
 from ..sim.perturbations import link_names
 from ..sim.simulate import simulate
 from .parallel import check_executor, map_tasks
@@ -557,6 +557,8 @@ def basin_map(model, controller_name="lqr", grid=101, range_=0.6, options=None, 
     if not isinstance(dynamic_only, (bool, np.bool_)):
         raise ParameterError(f"dynamic_only must be True or False, got {dynamic_only!r}")
     opts = basin_options(options, **overrides)
+    if options is None:  # a preset body's saturation and delay, as simulate's
+        opts = preset_defaults(model, opts, given=overrides)
     axis = _grid_axes(grid, range_)
     if range_ >= opts.fall_limit:
         raise ParameterError(f"range must be below fall_limit = {opts.fall_limit:g} rad, got {range_:g} rad")

@@ -60,7 +60,7 @@ from .. import glossary as G
 from ..body.registry import load, load_urdf
 from ..control import make_controller, with_delay, with_torque_limit
 from ..errors import ParameterError
-from ..sim.options import FIELDS, SimOptions, body_options, resolve_options
+from ..sim.options import DEFAULT_DT, FIELDS, SimOptions, body_options, resolve_options
 from ..sim.simulate import simulate
 from .basin import basin_map, classify
 from .parallel import local_executor, map_tasks
@@ -165,7 +165,10 @@ def run_scenario(scenario, options=None, dynamic_only=False):
         implied = body_options(model, base)
         base = base.replace(**{f: getattr(implied, f) for f in _PRESET_FIELDS
                                if getattr(base, f) == getattr(DEFAULT_OPTIONS, f)})
-    opts = resolve_options(base, **{k: s[k] for k in _SIM_KEYS if k in s})
+    sim = {k: s[k] for k in _SIM_KEYS if k in s}
+    if sim.get("integrator") == "adaptive" and "dt" not in sim:
+        sim["dt"] = DEFAULT_DT  # the sweep's RK4 step does not apply to its adaptive scenarios
+    opts = resolve_options(base, **sim)
     if "basin_grid" in s or "basin_range" in s:
         grid = s.get("basin_grid", 21)
         if isinstance(grid, float) and grid.is_integer():
