@@ -148,7 +148,8 @@ def test_meshes_inside_the_urdf_folder_or_its_package_are_drawn(tmp_path, capsys
     package is the URDF's ancestor folder 'mybot') and an absolute path inside its folder: all
     three load with the mesh as an absolute path and the page is written; a missing mesh, and
     an unreadable one, is one line."""
-    from balance_pin.body.validation import URDFError, resolve_meshes
+    from balance_pin.body.urdf_files import resolve_meshes
+    from balance_pin.body.validation import URDFError
 
     pkg = tmp_path / "mybot"
     (pkg / "urdf" / "meshes").mkdir(parents=True)

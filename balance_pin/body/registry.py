@@ -12,7 +12,8 @@ from pathlib import Path
 from .anthropometry import PHYSIOLOGICAL_DELAY, Subject, frontal_torque_limits, sagittal_torque_limits
 from .description import BodyDescription, from_sagittal, from_subject, from_thesis
 from .sagittal import SagittalSubject
-from .validation import check_chain, read_urdf_file, resolve_meshes
+from .urdf_files import read_urdf_file, resolve_meshes
+from .validation import check_chain
 from ..errors import ParameterError, UnknownNameError, keywords_checked
 from ..dynamics.model import BalanceModel
 from .urdf import urdf_string
