@@ -5,7 +5,8 @@ At each control instant t_k (every ``node_dt`` s, zero-order hold) with the ABSO
 state x (rad, rad/s) — or, with a neural delay τ, the state predicted from x(t − τ)
 by :class:`~balance_pin.control.predictor.StatePredictor` — the controller
 
-1. rolls the nonlinear model out (RK4 on ``pin.aba``) over N nodes with the previous
+1. rolls the nonlinear model out (RK4 on ``pin.aba``, or the compiled planar chain: see
+   Speed below) over N nodes with the previous
    plan shifted by one node (the LQR at the end; the LQR along the rollout at the
    first solve): x̄_0 = x, x̄_{k+1} = Φ(x̄_k, ū_k);
 2. linearizes each node with ``pin.computeABADerivatives``: δx_{k+1} = A_k δx_k + B_k δu_k
@@ -42,9 +43,33 @@ Each fallback is recorded in :attr:`ContactMPCController.fallbacks` as (t, 'tail
 The floor forces used here (centroidal Newton balance and joint torque) are a
 different Pinocchio path from :func:`balance_pin.dynamics.forces.floor_forces`
 (RNEA's transmitted spatial force), which the tests use to re-check the runs.
+
+Speed (issue 19; ``engine`` and ``qp_solver`` options). A profile of the 5-s run from
+(0.3, 0) rad (thesis-case2, ankle+hip, 150 N·m, RK4 5 ms, 50 Hz hold) showed 87 QPs
+taking 214 ms each: OSQP set up anew and solved on the dense 640 × 80 condensed problem
+(~100 ms), the numpy assembly (~60 ms, mostly BLAS threads contending on 2 cores for
+80 × 160 products) and the Python RK4 rollout and Pinocchio linearization (~50 ms).
+What replaced them, and why:
+
+- steps 1–3 run compiled (:mod:`balance_pin.control._mpc_kernels`) on the planar-chain
+  engine the batch engine accepts against ``pin.aba``/``pin.rnea``: the rollout is
+  ``chain.forward_dynamics_into`` in RK4, the Jacobians central differences of it and of
+  ``chain.floor_wrench_into`` (1e-10 of the analytic Pinocchio ones; an analytic chain
+  derivative would be more code for no change in the plan), the condensed Γ, rows, H and
+  g compiled loops without BLAS. A body the chain does not represent keeps the Pinocchio
+  path above (``engine='pinocchio'``), and so does the predictor of the delay;
+- the hard QP (``qp_solver='daqp'``): at most of the instants the unconstrained
+  minimizer −H⁻¹g already satisfies every row (then it is the QP's solution; a
+  Cholesky solve and one product with the rows); otherwise DAQP's dual active set on
+  the dense problem (1.8 ms median on the captured QPs against OSQP's 26 ms with a new
+  setup; OSQP warm-started with ``update()`` keeps its ~75 ADMM iterations per QP on
+  640 dense rows). DAQP's solution is exact where OSQP's is within its 1e-6 tolerance
+  (at most 3e-4 N·m apart on the captured QPs). The soft fallback, rare, stays OSQP's.
 """
 
 from __future__ import annotations
+
+import bisect
 
 import numpy as np
 import pinocchio as pin
@@ -54,17 +79,27 @@ from .. import glossary as G
 from ..dynamics import coordinates as coords
 from ..dynamics.forces import ankle_height, floor_axes
 from ..dynamics.linearize import linearize
-from ..errors import check_range
+from ..errors import ParameterError, check_choice, check_range
 from ..sim.options import check_torque_limit
 from .base import Controller, register
 from .design import lqr
 from .predictor import StatePredictor
 from .supervisor import saturate
 
-try:  # the QP solver is a dependency, but keep the import error readable
+try:  # the QP solvers are dependencies, but keep the import error readable
+    import daqp
     import osqp
 except ImportError as exc:  # pragma: no cover
-    raise ImportError("balance_pin.control.contact_mpc needs OSQP: pip install 'osqp>=1.0,<2'") from exc
+    raise ImportError("balance_pin.control.contact_mpc needs OSQP and DAQP: "
+                      "pip install 'osqp>=1.0,<2' 'daqp>=0.6'") from exc
+
+#: DAQP's infinity (a bound at or beyond it is no bound).
+_DAQP_INF = 1e30
+#: What the controller's ``engine`` option takes.
+ENGINES = ("auto", "planar-chain", "pinocchio")
+#: What the controller's ``qp_solver`` option takes (the hard-constrained QP; the soft
+#: fallback's is OSQP).
+QP_SOLVERS = ("daqp", "osqp")
 
 __all__ = ["ContactMPCController", "FloorWrench"]
 
@@ -125,6 +160,34 @@ class FloorWrench:
         return w0, Wx, Wu
 
 
+class _ChainPredictor(StatePredictor):
+    """:class:`StatePredictor` whose RK4 steps run on the compiled planar chain: the same
+    steps (one run of equal steps of at most ``step`` s between input switches) on the
+    same dynamics, to rounding (the chain equals ``pin.aba`` to 1e-9 relative, the
+    batch engine's acceptance)."""
+
+    def __init__(self, model, delay, fast):
+        super().__init__(model, delay)
+        self._fast = fast
+
+    def integrate(self, x, t0, t1, relative=False):
+        x = np.array(x, float)
+        if t1 <= t0 or not self._t:
+            return x
+        i0 = bisect.bisect_right(self._t, t0)
+        i1 = bisect.bisect_left(self._t, t1)
+        cuts = [t0] + self._t[i0:i1] + [t1]
+        f = self._fast
+        out = np.empty_like(x)
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            if b <= a:
+                continue
+            m = max(1, int(np.ceil((b - a) / self.step - 1e-9)))
+            f["K"].rk4_steps(f["p"], x, np.asarray(self._input_at(a), float), (b - a) / m, m, f["s"], f["k"], out)
+            x, out = out, x
+        return x
+
+
 @register("contact-mpc")
 class ContactMPCController(Controller):
     """MPC whose plans respect the floor (CoP, friction, unilateral), the torque limits and the fall bounds.
@@ -176,6 +239,17 @@ class ContactMPCController(Controller):
         next node (0.03; None = the nodes only). The verdict checks every integrator step
         of a hold, the node rows only its start; the end rows are linearized with node
         k + 1's state Jacobian (the wrench is exactly affine in u).
+    engine : {'auto', 'planar-chain', 'pinocchio'}
+        Rollout and linearization: the compiled planar chain
+        (:mod:`balance_pin.control._mpc_kernels`, finite differences of the chain's
+        dynamics and wrench) when the batch engine accepts the body against Pinocchio,
+        else Pinocchio ('auto', the default); 'planar-chain' raises if the chain is not
+        accepted.
+    qp_solver : {'daqp', 'osqp'}
+        The hard-constrained QP: 'daqp' (default) first tries the unconstrained minimizer
+        (a Cholesky solve: the QP's solution when it satisfies every row), else DAQP's dual
+        active set on the dense problem; 'osqp' sets OSQP up anew (the former solver,
+        ``eps`` 1e-6, 4000 iterations). The soft fallback is OSQP in both.
 
     Attributes
     ----------
@@ -188,6 +262,11 @@ class ContactMPCController(Controller):
         input inside the contact set): no QP, and no warm start kept.
     plans : list of (float, ndarray, ndarray)
         (t, x_0 planned from, U shape (N, nu)) of every plan, in time order.
+    engine : str
+        'planar-chain' or 'pinocchio': what the rollout and the linearization run on.
+    n_unconstrained : int
+        Hard QPs (since the last reset) whose unconstrained minimizer satisfied every row
+        (no active-set iteration).
     """
 
     name = "contact-mpc"
@@ -195,7 +274,7 @@ class ContactMPCController(Controller):
     def __init__(self, model, design, *, horizon_nodes=40, node_dt=0.02, torque_limit=None,
                  mu=G.FRICTION_MU, base_of_support=None, margin=0.1, fz_min_fraction=0.05,
                  angle_bound=1.55, delay=0.0, slack_weight=1e4, iterations=1, lqr_angle=0.02,
-                 hold_end_margin=0.03):
+                 hold_end_margin=0.03, engine="auto", qp_solver="daqp"):
         self.model = model
         self.n = model.n_joints
         self.nx = 2 * self.n
@@ -225,7 +304,33 @@ class ContactMPCController(Controller):
         self._C, self._d = self._contact_rows()
         self.hold_end_margin = None if hold_end_margin is None else check_range("hold_end_margin", hold_end_margin, 0.0, 0.9)
         self._C_end, self._d_end = (None, None) if hold_end_margin is None else self._contact_rows(self.hold_end_margin)
+        self.qp_solver = check_choice("qp_solver", qp_solver, QP_SOLVERS)
+        self._fast = self._compiled_pieces(check_choice("engine", engine, ENGINES))
+        self.engine = "pinocchio" if self._fast is None else "planar-chain"
+        if self._fast is not None:
+            self.predictor = _ChainPredictor(model, delay, self._fast)
+        nx, N = self.nx, self.N
+        self._Qblocks = np.repeat((self.node_dt * self.Q)[None], N, 0)
+        self._Qblocks[-1] = self.S
+        self._Rdiag = np.kron(np.eye(N), self.node_dt * self.R)
+        self._theta_rows = np.concatenate([np.arange(k * nx, k * nx + self.n) for k in range(N)])
         self.reset()
+
+    def _compiled_pieces(self, engine):
+        """The compiled rollout/linearization's parameters and buffers, or None (Pinocchio)."""
+        if engine == "pinocchio":
+            return None
+        from . import _mpc_kernels as K  # noqa: PLC0415 - numba only when the chain is used
+
+        p, why = K.chain_params(self.model)
+        if p is None:
+            if engine == "planar-chain":
+                raise ParameterError(f"engine='planar-chain': the planar-chain engine does not take this body ({why})")
+            return None
+        N, nx, nu = self.N, self.nx, self.nu
+        return dict(K=K, p=p, s=K.scratch(self.n), k=np.empty((5, nx)), x=np.empty(nx),
+                    Ad=np.empty((N + 1, nx, nx)), Bd=np.empty((N + 1, nx, nu)), w=np.empty((N + 1, 3)),
+                    Wx=np.empty((N + 1, 3, nx)), Wu=np.empty((N + 1, 3, nu)))
 
     @classmethod
     def from_model(cls, model, Q=None, R=None, torque_limit=None, **options):
@@ -242,6 +347,7 @@ class ContactMPCController(Controller):
         self.fallbacks = []
         self.n_solves = 0
         self.n_lqr = 0
+        self.n_unconstrained = 0
         self.plans = []
         self._plan = None  # (t0, U (N, nu), number of leading nodes from a solved QP)
         self._warm = False  # whether _plan is a QP plan to warm-start from
@@ -253,6 +359,10 @@ class ContactMPCController(Controller):
         return self.model.state_derivative_absolute(x, u)
 
     def _rk4(self, x, u):
+        fast = self._fast
+        if fast is not None:
+            return fast["K"]._rk4(fast["p"], np.asarray(x, float), np.asarray(u, float), self.node_dt, fast["s"],
+                                  fast["k"], np.empty(self.nx))
         h = self.node_dt
         k1 = self._f(x, u)
         k2 = self._f(x + 0.5 * h * k1, u)
@@ -338,6 +448,10 @@ class ContactMPCController(Controller):
 
     def _rollout(self, x0, U):
         X = np.empty((self.N + 1, self.nx))
+        fast = self._fast
+        if fast is not None:
+            return fast["K"].rollout(fast["p"], np.asarray(x0, float), np.ascontiguousarray(U, float), self.node_dt,
+                                     fast["s"], fast["k"], X)
         X[0] = x0
         for k in range(self.N):
             X[k + 1] = self._rk4(X[k], U[k])
@@ -353,6 +467,19 @@ class ContactMPCController(Controller):
         """
         N, nx, nu = self.N, self.nx, self.nu
         nz = N * nu
+        fast = self._fast
+        if fast is not None:  # the same arithmetic, compiled, on the planar chain
+            K, f = fast["K"], fast
+            U = np.ascontiguousarray(U, float)
+            K.linearize(f["p"], np.ascontiguousarray(X, float), U, self.node_dt, K.FD_STEP, f["s"],
+                        f["Ad"], f["Bd"], f["w"], f["Wx"], f["Wu"])
+            end = self._C_end is not None
+            Gam = np.empty((N * nx, nz))
+            rows = np.empty(((10 if end else 5) * N, nz))
+            rhs = np.empty(rows.shape[0])
+            Ce, de = (self._C_end, self._d_end) if end else (self._C, self._d)
+            K.assemble(f["Ad"], f["Bd"], f["w"], f["Wx"], f["Wu"], U, self._C, self._d, Ce, de, end, Gam, rows, rhs)
+            return Gam, rows, rhs
         Gam = np.zeros((N * nx, nz))  # δx_{k+1} = Σ_j Gam[k, j] δu_j
         Wrows, wrhs = [], []
         prev = np.zeros((nx, nz))     # ∂δx_k/∂δU
@@ -384,28 +511,45 @@ class ContactMPCController(Controller):
 
     def _qp(self, X, U, soft):
         """Condensed QP in δU (and slacks when ``soft``); returns (status_ok, δU)."""
+        return self._qp_solve(*self._qp_data(X, U), soft)
+
+    def _qp_data(self, X, U):
+        """The hard QP about (X, U): (H, g, A, upper, l_box, u_box), min ½ δUᵀHδU + gᵀδU
+        s.t. A δU ≤ upper (contact and fall rows), l_box ≤ δU ≤ u_box (torque limits;
+        empty without them)."""
         N, nx, nu = self.N, self.nx, self.nu
         nz = N * nu
         Gam, Wrows, wrhs = self._assemble(X, U)
         Xs = X[1:].reshape(-1)
-        Qb = np.kron(np.eye(N), self.node_dt * self.Q)
-        Qb[-nx:, -nx:] = self.S
-        Rb = np.kron(np.eye(N), self.node_dt * self.R)
-        H = Gam.T @ Qb @ Gam + Rb
-        g = Gam.T @ (Qb @ Xs) + Rb @ U.reshape(-1)
+        Rb = self._Rdiag
+        # Qb = diag(node_dt Q, …, node_dt Q, S): applied block by block
+        if self._fast is not None:
+            H, g = np.empty((nz, nz)), np.empty(nz)
+            self._fast["K"].condensed_cost(Gam, self._Qblocks, Rb, np.ascontiguousarray(Xs),
+                                           np.ascontiguousarray(U, float).reshape(-1), H, g)
+        else:
+            QG = np.matmul(self._Qblocks, Gam.reshape(N, nx, nz)).reshape(N * nx, nz)
+            H = Gam.T @ QG + Rb
+            g = QG.T @ Xs + Rb @ U.reshape(-1)
         # fall bounds on θ at nodes 1..N
-        sel = np.concatenate([np.arange(k * nx, k * nx + self.n) for k in range(N)])
+        sel = self._theta_rows
         Ath = Gam[sel]
         th = Xs[sel]
         A_soft = np.vstack([Wrows, Ath, -Ath])
         u_soft = np.concatenate([wrhs, self.angle_bound - th, self.angle_bound + th])
-        ns = A_soft.shape[0]
         if self.torque_limit is not None:
             lim = np.tile(self.torque_limit, N)
-            A_box, l_box, u_box = np.eye(nz), -lim - U.reshape(-1), lim - U.reshape(-1)
+            l_box, u_box = -lim - U.reshape(-1), lim - U.reshape(-1)
         else:
-            A_box = np.zeros((0, nz))
             l_box = u_box = np.zeros(0)
+        return H, g, A_soft, u_soft, l_box, u_box
+
+    def _qp_solve(self, H, g, A_soft, u_soft, l_box, u_box, soft):
+        """Solve the QP of :meth:`_qp_data` (hard, or with the soft fallback's slacks)."""
+        N, nu = self.N, self.nu
+        nz = N * nu
+        ns = A_soft.shape[0]
+        A_box = np.eye(nz) if l_box.size else np.zeros((0, nz))
         if soft:
             Hs = np.zeros((nz + ns, nz + ns))
             Hs[:nz, :nz] = H
@@ -418,6 +562,9 @@ class ContactMPCController(Controller):
             upper = np.concatenate([u_soft, u_box, np.full(ns, np.inf)])
             H, g = Hs, gs
         else:
+            H = 0.5 * (H + H.T)
+            if self.qp_solver == "daqp":
+                return self._solve_hard(H, g, A_soft, u_soft, l_box, u_box)
             A = np.vstack([A_soft, A_box])
             lower = np.concatenate([np.full(ns, -np.inf), l_box])
             upper = np.concatenate([u_soft, u_box])
@@ -430,6 +577,34 @@ class ContactMPCController(Controller):
             and np.all(np.isfinite(res.x))
         dU = res.x[:nz].reshape(N, nu) if ok else None
         return ok, dU
+
+    def _solve_hard(self, H, g, A, upper, l_box, u_box):
+        """min ½ zᵀHz + gᵀz s.t. A z ≤ upper, l_box ≤ z ≤ u_box (box rows empty: none):
+        (ok, δU shape (N, nu)). The unconstrained minimizer −H⁻¹g is the solution when it
+        satisfies every row (H is positive definite); else DAQP (dual active set, dense)."""
+        N, nu = self.N, self.nu
+        if self._fast is not None:
+            z = np.empty(g.size)
+            free = self._fast["K"].unconstrained(H, g, np.ascontiguousarray(A), upper, l_box, u_box, z,
+                                                 np.empty_like(H))
+        else:
+            try:
+                L = np.linalg.cholesky(H)
+            except np.linalg.LinAlgError:
+                return False, None
+            z = -np.linalg.solve(L.T, np.linalg.solve(L, g))
+            free = bool(np.all(A @ z <= upper) and np.all(z >= l_box) and np.all(z <= u_box))
+        if free:
+            self.n_unconstrained += 1
+            return True, z.reshape(N, nu)
+        # DAQP: the first entries of the bounds beyond A's rows are simple bounds on z
+        bu = np.concatenate([u_box, upper])
+        bl = np.concatenate([l_box, np.full(upper.size, -_DAQP_INF)])
+        sense = np.zeros(bu.size, dtype=np.intc)
+        z, _, flag, _ = daqp.solve(np.ascontiguousarray(H), np.ascontiguousarray(g), np.ascontiguousarray(A),
+                                   bu, bl, sense)
+        ok = flag == 1 and z is not None and np.all(np.isfinite(z))
+        return ok, (np.asarray(z).reshape(N, nu) if ok else None)
 
     def plan(self, x0, soft=True):
         """One plan from the absolute state x0: (ok, U shape (N, nu) N·m, X shape (N+1, 2n)).
