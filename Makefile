@@ -1,7 +1,8 @@
 # make demo  - create .venv, install balance-pin, run the main job
 # make test  - create .venv, install balance-pin with test extras, make sure Chromium is there
 #              (apt-get as root, else one line saying what to install), run the whole test suite
-# make bench - time the 101x101 LQR basin map on the batch engine against naive loops, one run, and start-up (prints ratios)
+# make bench - time the 101x101 LQR basin map on the batch engine against naive loops, one run, start-up, and each
+#              controller's real-time factor on the issue-19 run beside contact-mpc's pieces (prints ratios)
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -30,6 +31,7 @@ urdf: venv
 bench: venv
 	$(BIN)/python tools/bench.py
 	$(BIN)/python tools/bench_startup.py
+	$(BIN)/python tools/bench_controllers.py
 
 clean:
 	rm -rf $(VENV) $(OUT) $(DOCS_OUT)

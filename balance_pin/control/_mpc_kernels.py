@@ -245,11 +245,11 @@ def condensed_cost(Gam, Qblocks, Rdiag, Xs, Uflat, H, g):
             for r in range(nx):
                 t += QG[r, z] * Xs[k * nx + r]
             g[z] += t
-            for y in range(z + 1):
-                t = 0.0
-                for r in range(nx):
-                    t += Gam[k * nx + r, z] * QG[r, y]
-                H[z, y] += t
+        for r in range(nx):  # H[z, y] += Σ_r Γ[r, z] (QΓ)[r, y], y ≤ z: the inner loop contiguous
+            for z in range(nzk):
+                a = Gam[k * nx + r, z]
+                for y in range(z + 1):
+                    H[z, y] += a * QG[r, y]
     for z in range(nz):  # the lower triangle was summed (Q̄, R̄ symmetric)
         for y in range(z):
             H[y, z] = H[z, y]
@@ -257,9 +257,10 @@ def condensed_cost(Gam, Qblocks, Rdiag, Xs, Uflat, H, g):
 
 
 @njit(cache=True, error_model="numpy")
-def unconstrained(H, g, A, upper, lbox, ubox, z, L):
-    """z = −H⁻¹g (Cholesky into L); True if A z ≤ upper and lbox ≤ z ≤ ubox (empty
-    boxes: none), i.e. z is the QP's solution. False also when H is not positive definite."""
+def unconstrained(H, g, A, upper, lbox, ubox, z, L, res):
+    """z = −H⁻¹g (Cholesky into L) and res = A z − upper; True if A z ≤ upper and
+    lbox ≤ z ≤ ubox (empty boxes: none), i.e. z is the QP's solution. False also when H
+    is not positive definite (then res is not written)."""
     n = H.shape[0]
     for j in range(n):
         d = H[j, j]
@@ -284,13 +285,15 @@ def unconstrained(H, g, A, upper, lbox, ubox, z, L):
         for k in range(i + 1, n):
             t -= L[k, i] * z[k]
         z[i] = t / L[i, i]
+    ok = True
     for r in range(A.shape[0]):
         t = 0.0
         for c in range(n):
             t += A[r, c] * z[c]
+        res[r] = t - upper[r]
         if not t <= upper[r]:
-            return False
+            ok = False
     for c in range(lbox.shape[0]):
         if not (lbox[c] <= z[c] <= ubox[c]):
-            return False
-    return True
+            ok = False
+    return ok

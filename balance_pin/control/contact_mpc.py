@@ -95,6 +95,11 @@ except ImportError as exc:  # pragma: no cover
 
 #: DAQP's infinity (a bound at or beyond it is no bound).
 _DAQP_INF = 1e30
+#: Row residual (N, rad) above which a row is added to DAQP's subset: DAQP's own primal
+#: tolerance (1e-6), so that a subset solution on a row's boundary is not re-added.
+_ROW_TOL = 1e-6
+#: Rounds of row subsets before the whole QP is given to DAQP.
+_MAX_ROUNDS = 8
 #: What the controller's ``engine`` option takes.
 ENGINES = ("auto", "planar-chain", "pinocchio")
 #: What the controller's ``qp_solver`` option takes (the hard-constrained QP; the soft
@@ -314,7 +319,22 @@ class ContactMPCController(Controller):
         self._Qblocks[-1] = self.S
         self._Rdiag = np.kron(np.eye(N), self.node_dt * self.R)
         self._theta_rows = np.concatenate([np.arange(k * nx, k * nx + self.n) for k in range(N)])
+        self._shift = self._shift_map()
         self.reset()
+
+    def _shift_map(self):
+        """Index of each QP row's predecessor in the previous plan (one node later there),
+        −1 for the last node's: over (torque boxes N·nu, contact rows, θ ≤, −θ ≤)."""
+        N, nu, n = self.N, self.nu, self.n
+        per = 10 if self._C_end is not None else 5
+        blocks = [(nu if self.torque_limit is not None else 0), per, n, n]
+        out, base = [], 0
+        for b in blocks:
+            idx = np.arange(N * b)
+            src = np.where(idx + b < N * b, base + idx + b, -1)
+            out.append(src)
+            base += N * b
+        return np.concatenate(out)
 
     def _compiled_pieces(self, engine):
         """The compiled rollout/linearization's parameters and buffers, or None (Pinocchio)."""
@@ -348,6 +368,7 @@ class ContactMPCController(Controller):
         self.n_solves = 0
         self.n_lqr = 0
         self.n_unconstrained = 0
+        self._active = None  # the last DAQP plan's active rows (boxes first), for the warm start
         self.plans = []
         self._plan = None  # (t0, U (N, nu), number of leading nodes from a solved QP)
         self._warm = False  # whether _plan is a QP plan to warm-start from
@@ -580,31 +601,71 @@ class ContactMPCController(Controller):
 
     def _solve_hard(self, H, g, A, upper, l_box, u_box):
         """min ½ zᵀHz + gᵀz s.t. A z ≤ upper, l_box ≤ z ≤ u_box (box rows empty: none):
-        (ok, δU shape (N, nu)). The unconstrained minimizer −H⁻¹g is the solution when it
-        satisfies every row (H is positive definite); else DAQP (dual active set, dense)."""
+        (ok, δU shape (N, nu)).
+
+        The unconstrained minimizer −H⁻¹g is the solution when it satisfies every row (H
+        is positive definite). Else DAQP (dual active set, dense) on the rows it violates,
+        the rows the last subset's solution violates added until that solution satisfies
+        them all: then it is the whole QP's solution too (its feasible set is inside the
+        subset's, which the solution minimizes over). At most ``_MAX_ROUNDS`` rounds, then
+        the whole QP. Infeasibility of a subset is infeasibility of the QP.
+        """
         N, nu = self.N, self.nu
         if self._fast is not None:
             z = np.empty(g.size)
+            res = np.empty(upper.size)
             free = self._fast["K"].unconstrained(H, g, np.ascontiguousarray(A), upper, l_box, u_box, z,
-                                                 np.empty_like(H))
+                                                 np.empty_like(H), res)
         else:
             try:
                 L = np.linalg.cholesky(H)
             except np.linalg.LinAlgError:
                 return False, None
             z = -np.linalg.solve(L.T, np.linalg.solve(L, g))
-            free = bool(np.all(A @ z <= upper) and np.all(z >= l_box) and np.all(z <= u_box))
+            res = A @ z - upper
+            free = bool(np.all(res <= 0) and np.all(z >= l_box) and np.all(z <= u_box))
         if free:
             self.n_unconstrained += 1
+            self._active = None
             return True, z.reshape(N, nu)
-        # DAQP: the first entries of the bounds beyond A's rows are simple bounds on z
+        H = np.ascontiguousarray(H)
+        g = np.ascontiguousarray(g)
+        nb = l_box.size
+        # warm start: the previous plan's active set, shifted by the node that passed
+        warm = np.zeros(nb + upper.size, np.intc)
+        if self._active is not None and self._active.size == warm.size:
+            src = self._shift
+            warm[src >= 0] = self._active[src[src >= 0]]
+        rows = np.flatnonzero((res > 0) | (warm[nb:] != 0))
+        for _ in range(_MAX_ROUNDS):
+            ok, z = self._daqp(H, g, A[rows], upper[rows], l_box, u_box, np.concatenate([warm[:nb], warm[nb:][rows]]))
+            if not ok:
+                self._active = None
+                return False, None
+            r = A @ z - upper
+            more = np.flatnonzero(r > _ROW_TOL)
+            if more.size == 0:
+                # DAQP's sense flags: 1 active (upper bound), 3 active at the lower bound
+                box = np.where(z <= l_box + _ROW_TOL, 3, np.where(z >= u_box - _ROW_TOL, 1, 0))
+                self._active = np.concatenate([box, (r > -_ROW_TOL).astype(np.intc)]).astype(np.intc)
+                return True, z.reshape(N, nu)
+            rows = np.union1d(rows, more)
+        ok, z = self._daqp(H, g, A, upper, l_box, u_box, warm)
+        self._active = None
+        return ok, (z.reshape(N, nu) if ok else None)
+
+    @staticmethod
+    def _daqp(H, g, A, upper, l_box, u_box, warm=None):
+        """DAQP on min ½ zᵀHz + gᵀz, A z ≤ upper, l_box ≤ z ≤ u_box: (ok, z); ``warm``
+        (DAQP sense flags over boxes then rows: 1 active, 3 active at the lower bound)
+        marks the constraints to start active (a guess DAQP corrects: the same solution)."""
+        # the first entries of the bounds beyond A's rows are simple bounds on z
         bu = np.concatenate([u_box, upper])
         bl = np.concatenate([l_box, np.full(upper.size, -_DAQP_INF)])
-        sense = np.zeros(bu.size, dtype=np.intc)
-        z, _, flag, _ = daqp.solve(np.ascontiguousarray(H), np.ascontiguousarray(g), np.ascontiguousarray(A),
-                                   bu, bl, sense)
+        sense = np.zeros(bu.size, dtype=np.intc) if warm is None else np.ascontiguousarray(warm, np.intc)
+        z, _, flag, _ = daqp.solve(H, g, np.ascontiguousarray(A), bu, bl, sense)
         ok = flag == 1 and z is not None and np.all(np.isfinite(z))
-        return ok, (np.asarray(z).reshape(N, nu) if ok else None)
+        return ok, (np.asarray(z) if ok else None)
 
     def plan(self, x0, soft=True):
         """One plan from the absolute state x0: (ok, U shape (N, nu) N·m, X shape (N+1, 2n)).
@@ -643,6 +704,7 @@ class ContactMPCController(Controller):
         if u is not None:  # near upright: the LQR, a one-node plan
             self.n_lqr += 1
             self._warm = False
+            self._active = None
             return (float(t), np.repeat(u[None, :], self.N, 0), 0), x0, True
         tail = None
         if self._plan is not None and self._warm:

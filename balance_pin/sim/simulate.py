@@ -106,15 +106,27 @@ _EPS = np.finfo(float).eps
 DENSE_POINTS = 15
 
 
+#: 'rk4' in 'zoh' mode without perturbations steps on the compiled planar chain when the
+#: batch engine accepts the body (:func:`_Plant.chain_step`); False: every step on pin.aba.
+ZOH_ON_CHAIN = True
+
+
 class _Plant:
     """Absolute-state dynamics, nonlinear (Pinocchio) or linearized, with disturbances."""
 
-    def __init__(self, model, linear, disturbances):
+    def __init__(self, model, linear, disturbances, zoh_rk4=False):
         self.model = model
         self.n = model.pin_model.nv
         self.T, self.T_inv = coords.angle_transform(self.n)
         self.linear = linear
         self.dist = disturbances
+        self.chain = None
+        if zoh_rk4 and ZOH_ON_CHAIN and not linear and not disturbances:
+            from . import rollout  # noqa: PLC0415 - numba only for the runs that use it
+
+            p, _ = rollout.chain_params(model)
+            if p is not None:
+                self.chain = (rollout, p, rollout.scratch(self.n))
         if linear:
             sys = linearize(model)  # absolute coordinates, upright
             self.A, self.B = sys.A, sys.B
@@ -122,6 +134,14 @@ class _Plant:
             self.q_eq = self.T_inv @ self.x_eq[:self.n]
             # joint torques (relative) → absolute accelerations at the equilibrium
             self.E = self.T @ np.linalg.inv(model.mass_matrix(self.q_eq))
+
+    def chain_step(self, x, u, h, work):
+        """One RK4 step (h s) of the absolute state x under the held input u on the
+        compiled planar chain (:func:`balance_pin.sim.rollout.rk4_step_into`: the arithmetic
+        of :func:`numerics.rk4_step_into` on the chain's accelerations, which the batch
+        engine accepted as ``pin.aba``'s to 1e-9 relative); the stage derivatives in work."""
+        rollout, p, scratch = self.chain
+        return rollout.rk4_step_into(p, x, np.ascontiguousarray(u, float), h, scratch, work, np.empty(2 * self.n))
 
     def disturbance(self, t, q, t_active=None):
         """External joint torque (relative, N·m), shape (n,), at time t; linear runs use
@@ -203,7 +223,8 @@ class _Run:
 
     def __init__(self, model, controller, opts, dist, x0):
         self.opts = opts
-        self.plant = _Plant(model, opts.linear, dist)
+        self.plant = _Plant(model, opts.linear, dist,
+                            zoh_rk4=opts.integrator == "rk4" and opts.control_mode == "zoh")
         self.n = n = self.plant.n
         self.nu = model.nu
         self.controller = controller
@@ -413,7 +434,10 @@ class _Run:
                     self.record(t, x)
                 if self.history is not None:
                     f_old = self.rhs(t, x)
-            x_new = rk4_step(self._f, t, x, h, None, work)
+            if self.plant.chain is not None:  # zoh: the held input over the whole step
+                x_new = self.plant.chain_step(x, self.u_hold, h, work)
+            else:
+                x_new = rk4_step(self._f, t, x, h, None, work)
             t_new = float(se[k])  # the node's time (the segment's end exactly for its last step)
             if self.history is not None and np.all(np.isfinite(x_new)):
                 f_new = self.rhs(t + h, x_new)
@@ -507,7 +531,13 @@ def simulate(model, controller=None, x0=None, t_final=None, *, options=None, tor
     -----
     RK4 steps are at most ``dt`` and shortened so every sample time, control
     instant and perturbation switch is a step boundary
-    (:func:`balance_pin.sim.numerics.fixed_step_run`); the adaptive solver
+    (:func:`balance_pin.sim.numerics.fixed_step_run`). In 'zoh' mode without
+    pulses or pushes, on a body the batch engine accepts (a planar chain equal to
+    ``pin.aba``), the 'rk4' steps between control instants run compiled on that
+    chain (:mod:`balance_pin.sim.rollout`; the same steps and arithmetic, states equal
+    to the ``pin.aba`` steps' within 1e-9 rad over a 5-s run, tests/test_simulate_zoh_chain.py);
+    the recorded accelerations, floor forces and the feasibility verdict are
+    Pinocchio's (``pin.aba``, ``pin.rnea``) in every case. The adaptive solver
     restarts at each control instant and switch. ``integrator='compiled'`` takes
     the same steps in the batch engine's compiled kernel on the planar chain read
     from Pinocchio (:mod:`balance_pin.sim.fastpath`): the same result as 'rk4' to
