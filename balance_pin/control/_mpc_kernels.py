@@ -297,3 +297,14 @@ def unconstrained(H, g, A, upper, lbox, ubox, z, L, res):
         if not (lbox[c] <= z[c] <= ubox[c]):
             ok = False
     return ok
+
+
+@njit(cache=True, error_model="numpy")
+def residual(A, z, upper, out):
+    """out = A z − upper (no BLAS: its threads cost more than this product here)."""
+    for r in range(A.shape[0]):
+        t = 0.0
+        for c in range(A.shape[1]):
+            t += A[r, c] * z[c]
+        out[r] = t - upper[r]
+    return out

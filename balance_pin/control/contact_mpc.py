@@ -56,15 +56,24 @@ What replaced them, and why:
   ``chain.forward_dynamics_into`` in RK4, the Jacobians central differences of it and of
   ``chain.floor_wrench_into`` (1e-10 of the analytic Pinocchio ones; an analytic chain
   derivative would be more code for no change in the plan), the condensed Γ, rows, H and
-  g compiled loops without BLAS. A body the chain does not represent keeps the Pinocchio
-  path above (``engine='pinocchio'``), and so does the predictor of the delay;
-- the hard QP (``qp_solver='daqp'``): at most of the instants the unconstrained
-  minimizer −H⁻¹g already satisfies every row (then it is the QP's solution; a
-  Cholesky solve and one product with the rows); otherwise DAQP's dual active set on
-  the dense problem (1.8 ms median on the captured QPs against OSQP's 26 ms with a new
-  setup; OSQP warm-started with ``update()`` keeps its ~75 ADMM iterations per QP on
-  640 dense rows). DAQP's solution is exact where OSQP's is within its 1e-6 tolerance
-  (at most 3e-4 N·m apart on the captured QPs). The soft fallback, rare, stays OSQP's.
+  g compiled loops without BLAS; the delay's predictor steps on the chain too. A body the
+  chain does not represent keeps the Pinocchio path above (``engine='pinocchio'``);
+- the hard QP (``qp_solver='daqp'``): at about half of the instants the unconstrained
+  minimizer −H⁻¹g already satisfies every row (then it is the QP's solution: a Cholesky
+  solve and one product with the rows); otherwise DAQP's dual active set on the dense
+  problem, given only the rows the unconstrained minimizer violates and the previous
+  plan's active rows shifted by a node (also as its warm start), rows added until the
+  solution satisfies all 560 (then it is the whole QP's solution). On the captured QPs
+  DAQP took 1.8 ms median on all rows against OSQP's 26 ms with a new setup (75 ADMM
+  iterations median on 640 dense rows; a warm-started OSQP with ``update()`` was not
+  measured);
+  the subsets and the warm start cut the active-set instants of the 5-s run from 77 to
+  ~25 ms of CPU in all. DAQP's solution is exact where OSQP's is within its 1e-6
+  tolerance (at most 3e-4 N·m apart on the captured QPs); the map's verdicts did not
+  change (CHANGELOG). The soft fallback, rare, stays OSQP's.
+- the plant of ``simulate`` itself (its Python RK4 on ``pin.aba``, 4000 calls per 5-s
+  run) became the floor: its 'zoh' steps run on the same accepted chain
+  (:data:`balance_pin.sim.simulate.ZOH_ON_CHAIN`).
 """
 
 from __future__ import annotations
@@ -642,7 +651,7 @@ class ContactMPCController(Controller):
             if not ok:
                 self._active = None
                 return False, None
-            r = A @ z - upper
+            r = A @ z - upper if self._fast is None else self._fast["K"].residual(A, z, upper, res)
             more = np.flatnonzero(r > _ROW_TOL)
             if more.size == 0:
                 # DAQP's sense flags: 1 active (upper bound), 3 active at the lower bound
