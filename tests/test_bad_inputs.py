@@ -313,7 +313,7 @@ import time  # noqa: E402
 
 #: Long enough that the workers are busy when the signal comes (point-by-point controller).
 LONG = {
-    "basin": ["basin", "--model", "thesis-case2", "--controller", "thesis-energy", "--grid", "15",
+    "basin": ["basin", "--model", "thesis-case2", "--controller", "thesis-energy", "--grid", "35",
               "--t-final", "5", "--workers", "2", "--no-progress", "--no-lqr-outline", "--out", "{tmp}/maps"],
     "sweep": ["sweep", "--set", "controller=thesis-energy", "--vary",
               "theta1=" + ",".join(f"{0.01 * k:g}" for k in range(1, 41)), "--t-final", "5", "--workers", "2",
@@ -331,18 +331,20 @@ def _descendants(proc):
         return []
 
 
-@pytest.mark.parametrize("command, sig", [("basin", signal.SIGTERM), ("basin", signal.SIGINT),
-                                          ("sweep", signal.SIGTERM), ("reproduce", signal.SIGTERM)])
-def test_signal_ends_the_workers_and_cleans_up(command, sig, tmp_path):
-    """The command is signalled once its worker processes run tasks; it must exit within 60 s
-    (not after the queued tasks: minutes), with 143 (SIGTERM) or 130 (SIGINT), leave no process
+@pytest.mark.parametrize("command, sig, group", [
+    ("basin", signal.SIGTERM, False), ("basin", signal.SIGINT, False),
+    ("basin", signal.SIGINT, True),  # Ctrl-C in a terminal: the whole process group gets SIGINT
+    ("sweep", signal.SIGTERM, False), ("reproduce", signal.SIGTERM, False)])
+def test_signal_ends_the_workers_and_cleans_up(command, sig, group, tmp_path):
+    """The command is signalled once its worker processes run tasks; it must exit within 20 s
+    (not after the queued tasks: minutes on 2 workers), with 143 (SIGTERM) or 130 (SIGINT), leave no process
     of its tree alive, and no staging folder (reproduce's report folder stays absent)."""
     import psutil
 
     argv = [a.replace("{tmp}", str(tmp_path)) for a in LONG[command]]
     p = subprocess.Popen([sys.executable, "-m", "balance_pin.cli", *argv], cwd=tmp_path,
                          env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
+                         stderr=subprocess.PIPE, text=True, start_new_session=group)
     try:
         deadline = time.monotonic() + 600
         busy = []
@@ -357,14 +359,14 @@ def test_signal_ends_the_workers_and_cleans_up(command, sig, tmp_path):
         assert busy, "no busy worker process found"
         tree = _descendants(p)
         t0 = time.monotonic()
-        p.send_signal(sig)
+        os.killpg(p.pid, sig) if group else p.send_signal(sig)
         out, err = p.communicate(timeout=120)
         waited = time.monotonic() - t0
     finally:
         if p.poll() is None:
             p.kill()
     assert p.returncode == (143 if sig == signal.SIGTERM else 130), err
-    assert waited < 60, f"{waited:.1f} s to exit"
+    assert waited < 20, f"{waited:.1f} s to exit"  # 0.3 s measured; the queued chunks take over a minute
     assert err.strip().splitlines()[-1] in ("balance-pin: terminated (SIGTERM)", "balance-pin: interrupted"), err
     gone, alive = psutil.wait_procs(tree, timeout=10)
     assert not alive, f"orphans left: {[(q.pid, q.name()) for q in alive]}"
