@@ -198,15 +198,56 @@ def test_predict_is_the_old_window_and_relative_rk4_is_the_same_steps(body):
     assert pred._t[1] <= pred._t[-1] - TAU < pred._t[2]
 
 
+def _undelayed_and_predicted(body, integrator, **kw):
+    """The undelayed LQR and lqr-predictor over τ = 150 ms, same integrator, same start."""
+    kw = dict(x0=[0.05, 0.0, 0.0, 0.0], t_final=3.0, integrator=integrator, sample_dt=0.01, **kw)
+    ref = bp.simulate(body, make_controller("lqr", body), **kw)
+    run = bp.simulate(body, make_controller("lqr-predictor", body, delay=TAU), delay=TAU, **kw)
+    assert ref.t.shape == run.t.shape
+    return ref, run
+
+
+def test_predictor_on_rk4_is_the_undelayed_lqr(body):
+    """Continuous mode, RK4 at 1 ms (the prediction's RK4 at 5 ms): with the nominal model
+    the window integrates the controller's own law along itself, so the delayed run is
+    the undelayed LQR's: every sample to 1e-7 rad(/s) (measured 1.4e-9), the same settling
+    time (the same instants) and peak θ2 to 1e-7 rad. Holding the accepted steps' inputs
+    instead gave peak θ2 0.4622 against 0.4606 rad (issue 20)."""
+    ref, run = _undelayed_and_predicted(body, "rk4")
+    np.testing.assert_allclose(run.x, ref.x, atol=1e-7, rtol=0)
+    assert run.outcome == ref.outcome == "stabilized"
+    assert run.settling_time == pytest.approx(ref.settling_time, abs=1e-9)
+    assert run.peaks["theta2"] == pytest.approx(ref.peaks["theta2"], abs=1e-7)
+
+
+def test_predictor_on_the_adaptive_solver_is_the_undelayed_lqr(body):
+    """The same on the adaptive default (DOP853, rtol 1e-9), whose steps (up to τ long)
+    used to set the held staircase (settling 2.985 s, peak θ2 0.5505 rad against the
+    undelayed 2.74 s / 0.4606 rad): every sample to 1e-5 rad(/s) (measured 5e-10), peak θ2 to
+    1e-5 rad (measured 1.4e-7), the settling time to 20 ms (measured 9.6 ms: it is read on
+    each run's own instants, and the undelayed run's dense instants are ~10 ms apart)."""
+    ref, run = _undelayed_and_predicted(body, "adaptive")
+    np.testing.assert_allclose(run.x, ref.x, atol=1e-5, rtol=0)
+    assert run.outcome == ref.outcome == "stabilized"
+    assert run.settling_time == pytest.approx(ref.settling_time, abs=0.02)
+    assert run.peaks["theta2"] == pytest.approx(ref.peaks["theta2"], abs=1e-5)
+
+
+def test_the_compiled_integrator_refuses_the_predictor(body):
+    """The third integrator runs linear state feedback only: it refuses lqr-predictor in
+    one line that says which integrators do (no silent different answer)."""
+    from balance_pin.errors import ParameterError
+    with pytest.raises(ParameterError, match="compiled"):
+        bp.simulate(body, make_controller("lqr-predictor", body, delay=TAU), x0=[0.05, 0.0, 0.0, 0.0],
+                    t_final=0.1, delay=TAU, integrator="compiled")
+
+
 def test_reused_window_equals_the_full_window_in_a_continuous_run(body):
     """In simulate's continuous mode (adaptive, τ = 150 ms, from (0.1, 0) rad, 150 N·m,
-    0.34 s): every evaluation between updates (it reuses the last update's window) is
-    compared with the full window from the same measurement (the reference above). Each
-    agrees to 0.5 % of the measurement's innovation |x(t − τ) − z(t − τ)| + 1e-10 (what
-    the first-order correction carries; without it the error would be of that size;
-    measured ≤ 0.32 %: E is the sensitivity on the linearization at upright) and to
-    1e-4 rad(/s) absolute (measured 6.3e-5, at an innovation of 5e-2 over a 25 ms step
-    of the first 0.1 s)."""
+    0.34 s): every evaluation between updates (it reuses the last update's window, read
+    through its Chebyshev interpolant) against the whole window from the same
+    measurement (``full_window``'s computation, with the same records): agree to 1e-6
+    rad(/s) (the reading's O(step⁴) and the first-order correction)."""
     c = make_controller("lqr-predictor", body, delay=TAU, torque_limit=(150.0, 150.0))
     errors = []
     plain = c.predicted_state
@@ -215,37 +256,34 @@ def test_reused_window_equals_the_full_window_in_a_continuous_run(body):
         xh = plain(t, x)
         a = c._anchor
         if a is not None and t > a[0]:
-            ref = _full_window_reference(c.predictor, t, x)
-            t0_a, t0 = max(a[0] - TAU, 0.0), max(t - TAU, 0.0)
-            z = c.predictor.integrate(a[1], t0_a, t0)
-            errors.append((np.max(np.abs(xh - ref)), np.max(np.abs(x - z))))
+            errors.append(np.max(np.abs(xh - c._full(t, x))))
         return xh
 
     c.predicted_state = checked
     bp.simulate(body, c, x0=[0.1, 0.0, 0.0, 0.0], t_final=0.34, delay=TAU, torque_limit=(150.0, 150.0))
     e = np.array(errors)
-    assert e.shape[0] > 200  # the reuse did happen
-    assert np.max(e[:, 0]) < 1e-4
-    assert np.all(e[:, 0] <= 0.005 * e[:, 1] + 1e-10)
-    assert np.max(e[:, 1]) > 1e-5  # the innovations were not all negligible
+    assert e.shape[0] > 100  # the reuse did happen
+    assert np.max(e) < 1e-6
 
 
 def test_continuous_run_with_the_reused_window_matches_the_full_window(body):
-    """A continuous-mode delayed run (adaptive DOP853 at rtol 1e-7, τ = 50 ms: the
-    full-window reference stays affordable; 150 N·m, from (0.1, 0) rad, 0.25 s) with the
-    reused window against ``full_window=True`` (the implementation before): the same
-    outcome, samples and final state to 1e-3 rad(/s) (measured 4.6e-4). The continuous-mode
-    prediction holds the inputs of accepted steps, so the reference itself moves with the
-    integrator's steps by more than that: at τ = 150 ms the full window at rtol 1e-9 and
-    1e-10 differ by 1.2e-2 rad(/s) over 0.6 s (tools/bench_predictor.py --rtol-spread)."""
+    """A continuous-mode delayed run (adaptive DOP853 at rtol 1e-7, τ = 50 ms, 150 N·m, from
+    (0.1, 0) rad, 0.25 s) with the reused window against ``full_window=True`` (every
+    evaluation integrates the whole window): the same outcome, samples and final state
+    to 1e-5 rad(/s) (measured 1.3e-9)."""
     kw = dict(x0=[0.1, 0.0, 0.0, 0.0], t_final=0.25, delay=0.05, torque_limit=(150.0, 150.0), rtol=1e-7)
     runs = [bp.simulate(body, make_controller("lqr-predictor", body, delay=0.05, torque_limit=(150.0, 150.0),
                                               full_window=full), **kw) for full in (False, True)]
     a, b = runs
-    assert a.t.shape == b.t.shape and a.outcome == b.outcome
-    np.testing.assert_allclose(a.x, b.x, atol=1e-3, rtol=0)
-    np.testing.assert_allclose(a.x[-1], b.x[-1], atol=1e-3, rtol=0)
-    assert np.max(np.abs(a.x - b.x)) > 0  # not the same code path
+    assert a.outcome == b.outcome
+    n = min(a.t.size, b.t.size)
+    np.testing.assert_allclose(a.x[:n], b.x[:n], atol=1e-5, rtol=0)
+    np.testing.assert_allclose(a.x[-1], b.x[-1], atol=1e-5, rtol=0)
+
+
+def test_input_model_is_validated(body):
+    with pytest.raises(BalancePinError, match="input_model"):
+        make_controller("lqr-predictor", body, delay=TAU, input_model="cubic")
 
 
 def test_continuous_mode_predictor_holds_150ms_where_lqr_does_not(body):
