@@ -13,6 +13,7 @@ from .. import glossary as G
 from ..control import make_controller, with_delay, with_torque_limit
 from ..errors import ParameterError
 from ..io import check_output_path
+from ..sim.result import share_text
 from ..sim.simulate import simulate
 from .common import (add_lqr_options, add_model_options, add_sim_options, add_state_options,
                      check_perturbation_times, check_unused, initial_state_from_args, lqr_weights,
@@ -189,6 +190,7 @@ def _print_text(result, s):
         print(f"floor contact: feasible (μ = {fe['mu']:g}, stance width {fe['stance_width_m']:.3f} m)")
     else:
         print(f"floor contact: NOT feasible from t = {fe['first_violation_time']:.3f} s "
-              f"({', '.join(fe['first_violation'])}); feasible {100 * fe['fraction_feasible']:.0f} % of integrator instants")
+              f"({', '.join(fe['first_violation'])}); feasible "
+              f"{share_text(fe['feasible_time_share'], fe['feasible'])} of the run's time")
     for path in s["files"]:
         print(f"wrote {path}")

@@ -20,7 +20,35 @@ from ..glossary import OUTCOMES
 from ..io import atomic_write
 from .options import FIELDS, SimOptions
 
-__all__ = ["SimulationResult", "StepTrace", "OUTCOMES"]
+__all__ = ["SimulationResult", "StepTrace", "OUTCOMES", "feasible_time_share", "share_text"]
+
+
+def feasible_time_share(t, feasible):
+    """The share of the run's time (0…1) during which every constraint held: the time
+    integral of the feasibility indicator over the instants t (s, shape (N,), sorted)
+    by the trapezoid rule (an interval between a feasible and an infeasible instant
+    counts half), divided by t[-1] − t[0]. Unlike a count of instants it does not depend
+    on how densely the integrator placed them. 1.0 for fewer than two instants if all
+    are feasible, else 0.0."""
+    t = np.asarray(t, float)
+    f = np.asarray(feasible, float)
+    if t.size < 2 or t[-1] <= t[0]:
+        return float(np.all(f > 0)) if f.size else 1.0
+    return float(np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(t)) / (t[-1] - t[0]))
+
+
+def share_text(share, all_feasible):
+    """A share (0…1) as a percentage for the reader, never "100 %" unless ``all_feasible``
+    and never "0 %" unless it is 0: one decimal, "> 99.9 %" / "< 0.1 %" at the ends."""
+    if all_feasible:
+        return "100 %"
+    p = 100.0 * float(share)
+    text = f"{p:.1f}"
+    if text == "100.0":
+        return "> 99.9 %"
+    if text == "0.0" and p > 0:
+        return "< 0.1 %"
+    return f"{text} %"
 
 
 def _json_float(x):
@@ -162,6 +190,14 @@ class SimulationResult:
         return self.feasibility.all_feasible
 
     @property
+    def feasible_time_share(self):
+        """The share of the run's time (0…1) with every constraint met, over the
+        integrator's instants (:func:`feasible_time_share`)."""
+        fe = self.feasibility
+        t = fe.t if getattr(fe, "t", None) is not None else (self.steps.t if self.steps is not None else self.t)
+        return feasible_time_share(t, fe.feasible)
+
+    @property
     def feasible_recovery(self):
         """Stabilized AND feasible throughout (:data:`balance_pin.glossary.FEASIBLE_RECOVERY`)."""
         return self.outcome == G.STABILIZED and self.feasible
@@ -219,8 +255,9 @@ class SimulationResult:
             "event_time": _json_float(self.event_time),
             "settling_time": _json_float(self.settling_time),
             "peaks": peaks,
-            "feasibility": {k: (_json_float(v) if isinstance(v, float) else v)
-                            for k, v in self.feasibility.summary().items()},
+            "feasibility": {**{k: (_json_float(v) if isinstance(v, float) else v)
+                               for k, v in self.feasibility.summary().items()},
+                            "feasible_time_share": self.feasible_time_share},
             "integrator": self.integrator,
             "control_mode": self.control_mode,
             "control_rate": self.control_rate,
