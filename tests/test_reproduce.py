@@ -322,3 +322,34 @@ def test_quick_report_without_csv_is_small(tmp_path, capsys):
     assert all(b["csv"] is None for b in summary["basins"])
     size = sum(p.stat().st_size for p in out.rglob("*") if p.is_file())
     assert size < 3e6  # bytes: mailable
+
+
+def test_every_stage_is_timed_and_reported(quick_report):
+    """summary.json and the method section carry each stage's time (the slowest is
+    visible); the stages are disjoint parts of the run, so their sum is at most the
+    run's wall time."""
+    _, out = quick_report
+    summary = json.loads((out / "summary.json").read_text())
+    t = summary["stage_times_s"]
+    assert set(t) == {"simulations", "sensitivity", "figures", "basins", "findings",
+                      "feasible balance (live re-checks)"}
+    assert all(v >= 0 for v in t.values())
+    assert sum(t.values()) <= summary["wall_time_s"] + 1e-6
+    md = (out / "report.md").read_text()
+    assert re.search(r"findings [0-9.]+ s, feasible balance \(live re-checks\) [0-9.]+ s", md)
+
+
+def test_a_stage_says_when_it_starts_and_how_long_it_took(capsys):
+    """With progress on, each stage prints a start line and a done line with its time on
+    stderr (no stage sits silent); without it, nothing."""
+    from balance_pin.report.reproduce import _stage
+    timings = {}
+    with _stage("basins", timings, True):
+        pass
+    err = capsys.readouterr().err.splitlines()
+    assert err[0] == "reproduce: basins ..."
+    assert re.fullmatch(r"reproduce: basins done in [0-9]+\.[0-9] s", err[1])
+    assert timings["basins"] >= 0
+    with _stage("figures", timings, False):
+        pass
+    assert capsys.readouterr().err == "" and "figures" in timings

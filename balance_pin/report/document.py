@@ -171,7 +171,7 @@ def summary(rep, findings):
     """Plain-data summary of every run, verdict and finding (summary.json)."""
     tables = {t.key: t for t in findings.tables}
     return json_ready({
-        "wall_time_s": rep.wall_time_s, "quick": rep.quick, "full": rep.full, "csv": rep.csv,
+        "wall_time_s": rep.wall_time_s, "stage_times_s": dict(rep.timings), "quick": rep.quick, "full": rep.full, "csv": rep.csv,
         "runs": {k: _run_dict(o) for k, o in rep.runs.items()},
         "verdicts": [{"scenario": sid, "label": label, "status": v.status,
                       "checks": [dict(c.__dict__) for c in v.checks]} for (sid, label), v in rep.verdicts.items()],

@@ -27,7 +27,7 @@ import os
 import platform
 import sys
 import time
-from contextlib import nullcontext
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -187,6 +187,21 @@ def reproduce(out_dir, *, quick=False, full=False, force=False, jobs=None, progr
     return rep
 
 
+@contextmanager
+def _stage(name, timings, progress):
+    """Time a stage of the report into ``timings[name]`` (s) and, with ``progress``, say on
+    stderr when it starts and how long it took (no stage sits silent)."""
+    if progress:
+        print(f"reproduce: {name} ...", file=sys.stderr, flush=True)
+    t0 = time.perf_counter()
+    try:
+        yield
+    finally:
+        timings[name] = time.perf_counter() - t0
+        if progress:
+            print(f"reproduce: {name} done in {timings[name]:.1f} s", file=sys.stderr, flush=True)
+
+
 def _run_and_write(stage, scenarios, models, scenario_runs, diagnosis_runs, rk4_runs, all_specs, cases,
                    basin_specs, *, quick, full, force, jobs, progress, command, csv, t_start):
     """Every computation of :func:`reproduce`, writing the report into ``stage``."""
@@ -204,30 +219,30 @@ def _run_and_write(stage, scenarios, models, scenario_runs, diagnosis_runs, rk4_
         def run_all(fn, items, desc):
             return map_tasks(fn, items, executor=pool, progress=progress, desc=desc)
 
-        t0 = time.perf_counter()
-        outcomes = run_all(_Execute(str(stage / "csv") if csv else None, force), all_specs, "simulations")
-        timings["simulations"] = time.perf_counter() - t0
+        with _stage("simulations", timings, progress):
+            outcomes = run_all(_Execute(str(stage / "csv") if csv else None, force), all_specs, "simulations")
         runs = {o.spec.key: o for o in outcomes}
-        t0 = time.perf_counter()
-        sens = run_all(evaluate, cases, "sensitivity")
-        timings["sensitivity"] = time.perf_counter() - t0
+        with _stage("sensitivity", timings, progress):
+            sens = run_all(evaluate, cases, "sensitivity")
 
         verdicts, inertia_verdicts = _judge_all(scenarios, scenario_runs, runs, models)
         rep = Reproduction(out_dir=stage, scenarios=scenarios, runs=runs, scenario_runs=scenario_runs,
                            diagnosis_runs=diagnosis_runs, rk4_runs=rk4_runs, sensitivity=sens,
                            verdicts=verdicts, inertia_verdicts=inertia_verdicts, models=models,
                            quick=quick, full=full, timings=timings, csv=csv)
-        t0 = time.perf_counter()
-        names = run_all(figures.Render(str(stage / "figures"), force), document.figure_jobs(rep), "figures")
+        with _stage("figures", timings, progress):
+            names = run_all(figures.Render(str(stage / "figures"), force), document.figure_jobs(rep), "figures")
         rep.files += [f"figures/{n}" for n in names]
-        timings["figures"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        rep.basins = _basin_maps(basin_specs, stage, force, jobs, None if pool == "serial" else pool, csv)
+        with _stage("basins", timings, progress):
+            rep.basins = _basin_maps(basin_specs, stage, force, jobs, None if pool == "serial" else pool, csv,
+                                     progress)
         rep.files += [b.spec.png for b in rep.basins]  # figures only, as above
-        timings["basins"] = time.perf_counter() - t0
     errata = document.copy_errata(stage, force=force)
-    rep.findings = compute_findings(rep)
-    rep.feasible = draw_feasible_figures(feasible_findings(recheck="quick" if quick else "default"), stage / "figures")
+    with _stage("findings", timings, progress):
+        rep.findings = compute_findings(rep)
+    with _stage("feasible balance (live re-checks)", timings, progress):
+        rep.feasible = draw_feasible_figures(feasible_findings(recheck="quick" if quick else "default"),
+                                             stage / "figures")
     rep.files += [f"figures/{n}" for n in rep.feasible.figures]
     rep.wall_time_s = time.perf_counter() - t_start
     columns = next((o.columns for o in rep.runs.values() if o.csv), ()) if csv else ()
@@ -240,12 +255,19 @@ def _run_and_write(stage, scenarios, models, scenario_runs, diagnosis_runs, rk4_
     return rep
 
 
-def _basin_maps(specs, out, force, jobs, pool, csv):
+def _basin_maps(specs, out, force, jobs, pool, csv, progress=False):
     """Compute and write every basin map (PNG in figures/, CSV in csv/ with ``csv``); the
-    point-by-point controllers run on ``pool`` (None: this process)."""
+    point-by-point controllers run on ``pool`` (None: this process). With ``progress``, a
+    line per map on stderr (its name, then its time)."""
     results = []
-    for spec in specs:
+    for k, spec in enumerate(specs, 1):
+        t0 = time.perf_counter()
+        if progress:
+            print(f"reproduce: basin map {k}/{len(specs)} {spec.png} ...", file=sys.stderr, flush=True)
         res = compute_basin(spec, executor=pool, workers=jobs if pool is not None else None)
+        if progress:
+            print(f"reproduce: basin map {k}/{len(specs)} done in {time.perf_counter() - t0:.1f} s",
+                  file=sys.stderr, flush=True)
         res.map.to_png(out / spec.png, force=force)
         if csv:
             res.map.to_csv(out / spec.csv, force=force)

@@ -17,7 +17,10 @@ def method_section(doc, f, rep, command, env, csv_columns):
     doc.bullets([
         f"Command: `{command}`; wall time {rep.wall_time_s:.1f} s "
         f"(simulations {t.get('simulations', nan):.1f} s, sensitivity {t.get('sensitivity', nan):.1f} s, "
-        f"figures {t.get('figures', nan):.1f} s); {len(rep.runs)} closed-loop runs and "
+        f"figures {t.get('figures', nan):.1f} s"
+        + "".join(f", {k} {v:.1f} s" for k, v in t.items() if k not in ("simulations", "sensitivity", "figures",
+                                                                          "basins"))
+        + f"); {len(rep.runs)} closed-loop runs and "
         f"{len(rep.sensitivity)} sensitivity variants"
         + (f"; basin maps {t.get('basins', nan):.1f} s, {sum(b.n_runs for b in f.basins.cells)} runs in "
            f"{len(f.basins.cells)} maps" if f.basins.cells else "") + ".",
