@@ -1,7 +1,8 @@
 """A contact-mpc feasible-basin map on a Dask cluster (a LocalCluster of 2 worker
 processes): the same cells as the run in this process, through the API's ``executor`` and
 the CLI's ``--scheduler``, and the same verdicts as the stored 21 × 21 study map at the
-3 × 3 grid's points (θ = −0.6, 0, 0.6 rad are the 21 × 21 grid's columns 0, 10, 20)."""
+3 × 3 grid's points (θ = −0.6, 0, 0.6 rad are the 21 × 21 grid's columns 0, 10, 20).
+The CLI's ``--scheduler`` run is the 2 × 2 map of the corners."""
 
 import json
 
@@ -17,7 +18,8 @@ distributed = pytest.importorskip("distributed")
 
 #: The study's runs (tools/bench_feasible.py): 5 s, RK4 5 ms, 50 Hz hold, 150 N·m.
 OPTS = dict(t_final=5.0, dt=0.005, control_mode="zoh", control_rate=50.0, torque_limit=(150.0, 150.0))
-CLI = ["basin", "--model", "thesis-case2", "--actuation", "ankle+hip", "--controller", "contact-mpc", "--grid", "3",
+#: The CLI's map on the 2 × 2 grid of the 3 × 3 map's corners (±0.6 rad), to keep the test short.
+CLI = ["basin", "--model", "thesis-case2", "--actuation", "ankle+hip", "--controller", "contact-mpc", "--grid", "2",
        "--range", "0.6", "--t-final", "5", "--dt", "0.005", "--torque-limit", "150,150", "--control-mode", "zoh",
        "--control-rate", "50", "--no-lqr-outline", "--no-progress", "--json", "--force"]
 
@@ -50,5 +52,7 @@ def test_dask_cluster_map_equals_the_local_run(case2, local, tmp_path, capsys):
     np.testing.assert_array_equal(remote.feasible_recovered, local.feasible_recovered)
     np.testing.assert_array_equal(remote.event_time, local.event_time)
     assert "executor" in remote.info["engine"]
-    assert via_cli["n_feasible_recovery"] == int(local.feasible_recovered.sum())
-    assert via_cli["counts"] == local.summary()["counts"]
+    corners = np.ix_([0, 2], [0, 2])
+    assert via_cli["n_feasible_recovery"] == int(local.feasible_recovered[corners].sum())
+    labels, n = np.unique(local.labels[corners], return_counts=True)
+    assert {k: v for k, v in via_cli["counts"].items() if v} == dict(zip(labels.tolist(), n.tolist()))
