@@ -21,8 +21,8 @@ the ratio. ``--cold`` also times, in a child process with an empty numba cache d
 the first contact-mpc plan (the compile of :mod:`balance_pin.control._mpc_kernels`).
 
 Every figure and ratio is printed (``--json``: one JSON object); no test depends on them.
-The load (``os.getloadavg``) is printed with them: on the 2-core machine shared by several
-jobs, wall times scale with it.
+The load (``os.getloadavg``) is printed with them, and the CPU time of this process beside
+each wall time: on the 2-core machine shared by several jobs, wall times scale with the load.
 
 Usage: ``python tools/bench_controllers.py [--repeats 3] [--controllers lqr:0,...] [--cold] [--json]``
 """
@@ -58,12 +58,14 @@ CONFIGS = "lqr:0,lqr-predictor:0.15,mpc:0,contact-mpc:0,contact-mpc:0.15"
 
 
 def _median_time(fn, repeats):
-    times = []
+    """(median wall s, wall times, median CPU s of this process) over ``repeats`` calls."""
+    times, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
         times.append(time.perf_counter() - t0)
-    return statistics.median(times), times
+        cpu.append(time.process_time() - c0)
+    return statistics.median(times), times, statistics.median(cpu)
 
 
 def time_controller(model, name, tau, repeats):
@@ -72,10 +74,11 @@ def time_controller(model, name, tau, repeats):
     t0 = time.perf_counter()
     r, _ = feasible_run(model, name, tau, X0, LIMIT, T_FINAL, H, controller=c)
     first = time.perf_counter() - t0
-    wall, times = _median_time(lambda: feasible_run(model, name, tau, X0, LIMIT, T_FINAL, H, controller=c), repeats)
+    wall, times, cpu = _median_time(lambda: feasible_run(model, name, tau, X0, LIMIT, T_FINAL, H, controller=c),
+                                    repeats)
     steps = int(round(T_FINAL * RATE))
     out = {"config": f"{name}:{tau:g}", "outcome": r.outcome, "feasible_recovery": bool(r.feasible_recovery),
-           "first_run_s": first, "wall_s": wall, "walls_s": times, "realtime_factor": T_FINAL / wall,
+           "first_run_s": first, "wall_s": wall, "walls_s": times, "cpu_s": cpu, "realtime_factor": T_FINAL / wall,
            "us_per_control_step": 1e6 * wall / steps}
     for attr in ("n_solves", "n_lqr", "n_unconstrained", "engine"):
         if hasattr(c, attr):
@@ -162,13 +165,13 @@ def main(argv=None):
         return
     print(f"{BODY}, ankle+hip 150 N·m, 5 s from (0.3, 0) rad, RK4 5 ms, 50 Hz hold; "
           f"median of {a.repeats} after a warm-up; load {load0:.1f} → {load1:.1f} on {os.cpu_count()} CPUs")
-    print(f"{'controller':20s} {'outcome':12s} {'wall s':>8s} {'× real time':>11s} {'µs/step':>9s}"
+    print(f"{'controller':20s} {'outcome':12s} {'wall s':>8s} {'CPU s':>7s} {'× real time':>11s} {'µs/step':>9s}"
           f" {'vs lqr':>7s}  first run s")
     for r in rows:
         rel = f"{r['wall_s'] / lqr['wall_s']:6.1f}×" if lqr else ""
         extra = f"  ({r['n_solves']} QPs, {r.get('n_unconstrained', 0)} unconstrained, {r['n_lqr']} LQR)" \
             if "n_solves" in r and "n_unconstrained" in r else ""
-        print(f"{r['config']:20s} {r['outcome']:12s} {r['wall_s']:8.3f} {r['realtime_factor']:11.1f} "
+        print(f"{r['config']:20s} {r['outcome']:12s} {r['wall_s']:8.3f} {r['cpu_s']:7.3f} {r['realtime_factor']:11.1f} "
               f"{r['us_per_control_step']:9.0f} {rel:>7s}  {r['first_run_s']:.2f}{extra}")
     f = floor
     print(f"floor: simulate itself (the lqr row) {lqr['us_per_control_step']:.0f} µs/step; contact-mpc pieces at "
