@@ -143,6 +143,15 @@ class _Plant:
         rollout, p, scratch = self.chain
         return rollout.rk4_step_into(p, x, np.ascontiguousarray(u, float), h, scratch, work, np.empty(2 * self.n))
 
+    def chain_rhs(self, x, u):
+        """ẋ (absolute, (2n,)) at x under u on the compiled chain (the delay history's
+        node derivatives of a 'zoh' run stepped on the chain)."""
+        rollout, p, scratch = self.chain
+        out = np.empty(2 * self.n)
+        out[:self.n] = x[self.n:]
+        rollout.acceleration_into(p, x, np.ascontiguousarray(u, float), scratch, out[self.n:])
+        return out
+
     def disturbance(self, t, q, t_active=None):
         """External joint torque (relative, N·m), shape (n,), at time t; linear runs use
         the equilibrium's Jacobian."""
@@ -433,14 +442,14 @@ class _Run:
                 if is_sample[k]:
                     self.record(t, x)
                 if self.history is not None:
-                    f_old = self.rhs(t, x)
+                    f_old = self.rhs(t, x) if self.plant.chain is None else self.plant.chain_rhs(x, self.u_hold)
             if self.plant.chain is not None:  # zoh: the held input over the whole step
                 x_new = self.plant.chain_step(x, self.u_hold, h, work)
             else:
                 x_new = rk4_step(self._f, t, x, h, None, work)
             t_new = float(se[k])  # the node's time (the segment's end exactly for its last step)
             if self.history is not None and np.all(np.isfinite(x_new)):
-                f_new = self.rhs(t + h, x_new)
+                f_new = self.rhs(t + h, x_new) if self.plant.chain is None else self.plant.chain_rhs(x_new, self.u_hold)
                 self.history.add_hermite(t, x, f_old, t + h, x_new, f_new)
                 f_old = f_new
             if not np.all(np.isfinite(x_new)):  # at the step's first non-finite stage, as the compiled path
