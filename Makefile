@@ -1,13 +1,15 @@
 # make demo  - create .venv, install balance-pin, run the main job
 # make test  - create .venv, install balance-pin with test extras, make sure Chromium is there
-#              (apt-get as root, else one line saying what to install), run the whole test suite
+#              (apt-get as root, else one line saying what to install), run the test suite
+#              without the long checks (pytest -m "not slow"; README, "Tests")
+# make test-all - the same, every test (the long checks marked slow included); CI runs both
 # make bench - time the 101x101 LQR basin map on the batch engine against naive loops, one run, and start-up (prints ratios)
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 OUT ?= out
 
-.PHONY: demo test venv urdf bench clean docs
+.PHONY: demo test test-all venv urdf bench clean docs
 
 $(BIN)/balance-pin: pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -22,7 +24,11 @@ demo: venv
 
 test: venv
 	sh tools/ensure_chromium.sh
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -m "not slow" --durations=10
+
+test-all: venv
+	sh tools/ensure_chromium.sh
+	$(BIN)/python -m pytest -q --durations=10
 
 urdf: venv
 	$(BIN)/python tools/generate_urdfs.py
