@@ -402,6 +402,7 @@ def simulate_batch(model, x0, controller, options=None, *, dynamics=None, progre
 
         c = dyn.chain
         fmap = ch.floor_map(c, model) if feasibility else np.zeros(8)
+        desc = kernels.announce_compile("closed_loop_batch", n, bar) if progress else None
         for s in range(0, N, chunk):
             sl = slice(s, min(N, s + chunk))
             kernels.closed_loop_batch(x_rel[sl], c.geom, c.gravity, c.S, c.K_spring, c.D_spring, c.E_spring, *fbk,
@@ -409,6 +410,9 @@ def simulate_batch(model, x0, controller, options=None, *, dynamics=None, progre
                                       opts.settle_rate, opts.diverge_rate, opts.delay, bool(feasibility), fmap,
                                       fpar, cap, out_x[sl], code[sl], steps[sl], event[sl], viol[sl])
             if bar is not None:
+                if desc is not None:  # compiled: the bar's own description again
+                    bar.set_description(desc, refresh=False)
+                    desc = None
                 bar.update(sl.stop - sl.start)
     else:
         _closed_loop_pool(dyn, x_rel, *fbk, (st, sh, se, upd), hold, opts, bool(feasibility), fpar, cap,

@@ -294,6 +294,7 @@ def run_compiled(model, controller, x0, options, dist):
     out_x, viol = np.empty(2 * n), np.empty(3)
     from . import kernels  # numba: loaded only where the compiled path runs
 
+    kernels.announce_compile("closed_loop_run", n)
     code, _, event = kernels.closed_loop_run(
         np.ascontiguousarray(body.Pinv @ x0), c.geom, c.gravity, c.S, c.K_spring, c.D_spring, c.E_spring, K,
         np.asarray(fb.x_eq, float).reshape(2 * n), np.asarray(fb.u_eq, float).reshape(nu),

@@ -16,9 +16,7 @@ divergence tests act on the ABSOLUTE angles θ_i = q_1 + … + q_i and their rat
 Outcome codes are :data:`balance_pin.glossary.LABEL_CODE`.
 """
 
-import hashlib
 import math
-import pathlib
 import types
 
 import numpy as np
@@ -27,6 +25,7 @@ from numba import njit, prange
 from .. import glossary as G
 from ..dynamics import forces as _forces
 from . import chain as _chain
+from . import nbcache as _nbcache
 from . import numerics as _numerics
 
 #: The joint count as a compile-time constant in the per-length kernels
@@ -37,34 +36,6 @@ RECOVERED_CODE = G.LABEL_CODE[G.RECOVERED]
 FELL_CODE = G.LABEL_CODE[G.FELL]
 DIVERGED_CODE = G.LABEL_CODE[G.DIVERGED]
 NOT_SETTLED_CODE = G.LABEL_CODE[G.NOT_SETTLED]
-
-
-def _refresh_cache():
-    """numba keys the on-disk cache of a compiled function on its own source file
-    alone (not on the callees bound to it, nor on the flags it is compiled with
-    here), but this module's kernels inline code from numerics.py and chain.py and
-    compile their functions with its own options: drop the cached functions of
-    these files (and of dynamics/forces.py, whose constraint margins they compile) when any
-    of them changed (a stale cache would run old code)."""
-    here = pathlib.Path(__file__).resolve().parent
-    sources = {here: ("numerics", "chain", "kernels"), here.parent / "dynamics": ("forces",)}
-    digest = hashlib.sha1(b"".join((d / (f + ".py")).read_bytes()
-                                   for d, stems in sources.items() for f in stems)).hexdigest()
-    stamp = here / "__pycache__" / "kernels.deps"
-    try:
-        if stamp.exists() and stamp.read_text() == digest:
-            return
-        for d, stems in sources.items():
-            for stem in stems:
-                for p in (d / "__pycache__").glob(stem + ".*.nb[ic]"):
-                    p.unlink()
-        stamp.parent.mkdir(exist_ok=True)
-        stamp.write_text(digest)
-    except OSError:  # a read-only install: numba then does not cache either
-        pass
-
-
-_refresh_cache()
 
 
 #: Floating-point contractions the specialised kernels may make (fused multiply-add,
@@ -94,10 +65,10 @@ def _compiled(f, inline="never", nrt=True, suffix="", parallel=False, fastmath=F
     flags = dict(parallel=True) if parallel else {}
     if fastmath:
         flags["fastmath"] = set(FASTMATH)
-    return njit(cache=True, inline=inline, error_model="numpy", _nrt=nrt, **flags)(f)
+    return _nbcache.enable(njit(inline=inline, error_model="numpy", _nrt=nrt, **flags)(f))
 
 
-def _dynamics(nrt, inline="never", n=0):
+def _dynamics(nrt, inline="never", n=0, inline_rhs=None):
     """The chain dynamics of :mod:`balance_pin.sim.chain`, compiled with or without
     reference counting (:func:`_compiled`): a namespace of the compiled functions.
     ``inline="always"`` inlines everything below :func:`closed_loop_rhs` into it;
@@ -120,7 +91,7 @@ def _dynamics(nrt, inline="never", n=0):
     ns.exponential_torque = cf(c.exponential_torque, inline, nrt=nrt)
     ns.hermite_into = cf(_numerics.hermite_into, inline, nrt=nrt)
     ns.history_state_into = cf(_numerics.history_state_into, inline, nrt=nrt, hermite_into=ns.hermite_into)
-    ns.closed_loop_rhs = cf(c.closed_loop_rhs, inline, nrt=nrt, feedback=ns.feedback,
+    ns.closed_loop_rhs = cf(c.closed_loop_rhs, inline if inline_rhs is None else inline_rhs, nrt=nrt, feedback=ns.feedback,
                                    joint_positions=ns.joint_positions, _push_torque_into=ns._push_torque_into,
                                    forward_dynamics_into=ns.forward_dynamics_into,
                                    history_state_into=ns.history_state_into,
@@ -545,31 +516,55 @@ def _closed_loop_run_kernel(x0, geom, gravity, S, Ks, Ds, Es, Kfb, x_eq, u_eq, l
 
 _KERNELS = {}
 
+#: How :func:`kernels_for` compiles (issue 19 §2, measured in CHANGELOG.md): ``unroll``
+#: binds the joint count (``NJ``) so the joint loops unroll; ``inline`` is numba's
+#: inlining of the chain dynamics below the right-hand side (``"never"``: each is one
+#: compiled function, called; ``"always"`` copied into every caller), ``inline_rhs``
+#: that of the right-hand side into the RK4 step's four stages, ``inline_step`` that
+#: of the step into the step loop; ``rhs`` = ``"call"`` calls one compiled right-hand
+#: side from the stages instead; ``parallel`` runs the batch kernel's runs on numba's
+#: threads (``prange``); ``fastmath`` the contractions of :data:`FASTMATH`. numba's
+#: inlining re-types the inlined code at every site: with everything inlined one
+#: cold compile of the n = 2 batch kernel took about 6x the CPU time of this choice,
+#: whose run time is within the factor measured in CHANGELOG.md.
+_CONFIG = dict(unroll=True, inline="never", inline_step="always", inline_rhs="always", rhs="inline",
+               parallel=True, fastmath=True)
+
+
+#: The chain lengths with kernels of their own (the joint count a compile-time constant:
+#: the registered bodies have 2 and 3 joints); every other length shares one kernel set
+#: that reads n from its arguments (one compilation for all of them).
+UNROLLED = (2, 3)
+
 
 def kernels_for(n):
     """The kernels for chains of n joints: a namespace (``closed_loop_batch``,
-    ``closed_loop_run``, ``step``), compiled once per n with the joint count a
-    compile-time constant (``NJ``, ``NX`` = 2n in numerics) so the loops of the chain
-    dynamics unroll; loaded from numba's cache after the first time."""
-    ks = _KERNELS.get(n)
+    ``closed_loop_run``, ``step``). For n in :data:`UNROLLED` they are compiled for n,
+    the joint count a compile-time constant (``NJ``, ``NX`` = 2n in numerics) so the
+    loops of the chain dynamics unroll; other lengths share the kernels compiled with
+    n read from the arguments. Loaded from numba's cache after the first time."""
+    cfg = _CONFIG
+    m = n if cfg["unroll"] and n in UNROLLED else 0
+    ks = _KERNELS.get(m)
     if ks is not None:
         return ks
-    hot = _dynamics(False, "always", n)  # inlined into the RK4 step
-    sfx = f"_n{n}"
-    # the right-hand side as a call, for the few evaluations outside the RK4 stages (a
-    # copy of the inlined dynamics at each of those sites would multiply the compile time)
-    rhs_call = _compiled_any(_chain.closed_loop_rhs, "never", nrt=False, suffix=sfx + "_call", fastmath=True, NJ=n,
+    fm = cfg["fastmath"]
+    il = cfg["inline"]
+    hot = _dynamics(False, il, m, cfg["inline_rhs"])
+    sfx = f"_n{m}"
+    rhs_call = _compiled_any(_chain.closed_loop_rhs, "never", nrt=False, suffix=sfx + "_call", fastmath=fm, NJ=m,
                              feedback=hot.feedback, joint_positions=hot.joint_positions,
                              _push_torque_into=hot._push_torque_into, forward_dynamics_into=hot.forward_dynamics_into,
                              history_state_into=hot.history_state_into, exponential_torque=hot.exponential_torque)
 
     def comp(f, nrt=False, parallel=False, inline="never", **callees):
-        return _compiled_any(f, inline, nrt=nrt, suffix=sfx, parallel=parallel, fastmath=True, NJ=n, **callees)
+        return _compiled_any(f, inline, nrt=nrt, suffix=sfx, parallel=parallel, fastmath=fm, NJ=m, **callees)
 
-    rk4 = _compiled_any(_numerics.rk4_step_into, "always", nrt=False, suffix=sfx, fastmath=True, NX=2 * n)
-    absolute = comp(_absolute, inline="always")
-    cross = _compiled_any(_numerics.crossing_fraction, "always", nrt=False, suffix=sfx)
-    step = comp(_step_and_check, inline="always", _rk4_step_into_nonrt=rk4, _closed_loop_rhs_nonrt=hot.closed_loop_rhs,
+    rk4 = _compiled_any(_numerics.rk4_step_into, "always", nrt=False, suffix=sfx, fastmath=fm, NX=2 * m)
+    absolute = comp(_absolute, inline=cfg["inline_step"])
+    cross = _compiled_any(_numerics.crossing_fraction, cfg["inline_step"], nrt=False, suffix=sfx)
+    step = comp(_step_and_check, inline=cfg["inline_step"], _rk4_step_into_nonrt=rk4,
+                _closed_loop_rhs_nonrt=rhs_call if cfg["rhs"] == "call" else hot.closed_loop_rhs,
                 _absolute=absolute, _crossing_fraction_nonrt=cross)
     check = comp(_check_instant, _floor_wrench_nonrt=hot.floor_wrench_into)
     load = comp(_load_row)
@@ -581,34 +576,85 @@ def kernels_for(n):
     no_rec = comp(_no_rec, nrt=True)
     ks = types.SimpleNamespace(
         step=step,
-        closed_loop_batch=comp(_closed_loop_batch_kernel, nrt=True, parallel=True, _run_schedule=run,
+        closed_loop_batch=comp(_closed_loop_batch_kernel, nrt=True, parallel=cfg["parallel"], _run_schedule=run,
                                _absolute=absolute, _no_pert=no_pert, _no_rec=no_rec),
         closed_loop_run=comp(_closed_loop_run_kernel, nrt=True, _run_schedule=run))
-    _KERNELS[n] = ks
+    _KERNELS[m] = ks
     return ks
+
+
+#: What the progress bar and stderr say while a kernel compiles.
+COMPILING = "compiling (first run only)"
+
+
+def needs_compile(name, n):
+    """Whether the first call of kernel ``name`` ('closed_loop_batch' or
+    'closed_loop_run') for n joints will compile it: it is not compiled in this
+    process and numba's cache (:mod:`balance_pin.sim.nbcache`) has no entry for it.
+    Only decides what the user is told; never raises."""
+    try:
+        d = getattr(kernels_for(n), name)
+        if d.signatures:
+            return False
+        return not d._cache._cache_file._load_index()
+    except Exception:  # a cache numba cannot read: it compiles
+        return True
+
+
+def announce_compile(name, n, bar=None):
+    """If ``name`` for n joints is about to compile (:func:`needs_compile`), say so: in
+    the tqdm ``bar``'s description, else one line on stderr when it is a terminal.
+    Returns the bar's previous description (to restore) or None."""
+    if not needs_compile(name, n):
+        return None
+    if bar is not None:
+        old = bar.desc
+        bar.set_description(f"{old}: {COMPILING}", refresh=True)
+        return old
+    import sys
+
+    if sys.stderr.isatty():
+        print(f"balance-pin: {COMPILING}: the compiled engine for {n} joints, about a minute; "
+              f"cached in {_nbcache.cache_root()}", file=sys.stderr, flush=True)
+    return None
+
+
+def _plain(a):
+    """An input array as the kernels are compiled for: C-contiguous and writable (a copy
+    if it is not; numba types a read-only or a strided array differently, and each
+    type would compile the whole kernel again). Tuples are converted item by item;
+    anything else is returned as is."""
+    if isinstance(a, np.ndarray):
+        return a if a.flags.c_contiguous and a.flags.writeable else np.array(a, order="C")
+    if isinstance(a, tuple):
+        return tuple(_plain(b) for b in a)
+    return a
+
+
+#: How many trailing arguments of each kernel are outputs (written, never copied).
+_OUTPUTS = {"closed_loop_batch": 5, "closed_loop_run": 2}
+
+
+def _call(name, x0, geom, args):
+    k = _OUTPUTS[name]
+    ins, outs = args[:-k], args[-k:]
+    for o in outs:
+        if not (o.flags.c_contiguous and o.flags.writeable):
+            raise ValueError(f"{name}: output arrays must be C-contiguous and writable")
+    ks = kernels_for(geom.shape[0])
+    return getattr(ks, name)(_plain(x0), _plain(geom), *(_plain(a) for a in ins), *outs)
 
 
 def closed_loop_batch(x0, geom, *args):
     """RK4 runs from every row of x0 (N, 2n, relative): the kernel of
     :func:`kernels_for` (n = geom.shape[0]); arguments and outputs as
-    :func:`_closed_loop_batch_kernel`."""
-    return kernels_for(geom.shape[0]).closed_loop_batch(x0, geom, *args)
+    :func:`_closed_loop_batch_kernel` (inputs are passed C-contiguous and writable,
+    :func:`_plain`, so one compiled specialisation serves every caller)."""
+    return _call("closed_loop_batch", x0, geom, args)
 
 
 def closed_loop_run(x0, geom, *args):
     """One run of ``simulate``'s compiled path: the kernel of :func:`kernels_for`
-    (n = geom.shape[0]); arguments and outputs as :func:`_closed_loop_run_kernel`."""
-    return kernels_for(geom.shape[0]).closed_loop_run(x0, geom, *args)
-
-
-def warm_up():
-    """Compile (or load from the cache) the batch kernel on a tiny problem."""
-    geom = _chain.pack_geometry([[1.0, 1.0, 0.1, 0.0, 0.5, 0.0, 0.0, 0.0]])
-    g = np.array([0.0, -9.81])
-    args = (geom, g, np.ones((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 4)), np.zeros((1, 2)),
-            np.zeros(2), np.zeros(1), np.full(1, np.inf))
-    one = np.ones(1, np.bool_)
-    closed_loop_batch(np.zeros((1, 2)), *args, np.zeros(1), np.full(1, 1e-3), np.full(1, 1e-3), one, one, 0,
-                      1.0, 0.01, 0.05, 1e4, 0.0, True, np.array([-1.0, 0, 0, 0, 1, 0, 1, 0]),
-                      np.array([0.8, -0.1, 0.1]), np.full(1, np.inf), np.empty((1, 2)), np.empty(1, np.int8),
-                      np.empty(1, np.int64), np.empty(1), np.empty((1, 3)))
+    (n = geom.shape[0]); arguments and outputs as :func:`_closed_loop_run_kernel`
+    (inputs as :func:`closed_loop_batch`'s)."""
+    return _call("closed_loop_run", x0, geom, args)

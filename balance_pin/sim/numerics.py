@@ -185,7 +185,8 @@ def history_state_into(s, count, t0s, t1s, X, F0, F1, out):
         else:
             hi = mid
     k = min(lo, count - 1)
-    return hermite_into(t0s[k], t1s[k], X[k], F0[k], X[k + 1], F1[k], s, out)
+    hermite_into(t0s[k], t1s[k], X[k], F0[k], X[k + 1], F1[k], s, out)
+    return out
 
 
 # -- the fixed-step schedule (Python only) ---------------------------------------------------
