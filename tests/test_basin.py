@@ -46,8 +46,11 @@ def one_at_a_time(model, controller, bmap, **kw):
 
 def test_lqr_map_equals_simulate_point_by_point():
     model = bp.load("thesis-case2")
-    bmap = basin_map(model, "lqr", grid=7, range_=0.15, t_final=5.0)
+    # 5 x 5 over ±0.1 rad (was 7 x 7 over ±0.15: half the Python reference runs); the grid
+    # holds the thesis's three starts below and both labels
+    bmap = basin_map(model, "lqr", grid=5, range_=0.1, t_final=5.0)
     assert bmap.info["engine"] == "batch (planar-chain)"
+    assert {"recovered", "fell"} <= set(bmap.labels.ravel())
     labels, events = one_at_a_time(model, make_controller("lqr", model), bmap, t_final=5.0)
     np.testing.assert_array_equal(bmap.labels, labels)
     np.testing.assert_allclose(bmap.event_time, events, rtol=0, atol=1e-9, equal_nan=True)

@@ -37,7 +37,13 @@ def test_tutorials_found():
     assert len(TUTORIALS) == 6, [p.name for p in TUTORIALS]
 
 
-@pytest.mark.parametrize("path", TUTORIALS, ids=[p.stem for p in TUTORIALS])
+#: Tutorials that take minutes (03: basin maps, sweeps and a Dask cluster, 175 s at load 6-14
+#: on 2 CPUs): long checks, run by make test-all (and make docs).
+SLOW_TUTORIALS = {"03_basin_maps_and_sweeps"}
+
+
+@pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow) if p.stem in SLOW_TUTORIALS else p
+                                  for p in TUTORIALS], ids=[p.stem for p in TUTORIALS])
 def test_tutorial_executes(path, tmp_path, monkeypatch):
     import jupytext
     from nbclient import NotebookClient

@@ -90,7 +90,8 @@ def test_example_overwrites_only_with_force(tmp_path):
     assert frames(page.read_text()) == 21
 
 
-@pytest.mark.parametrize("controller", ["mpc", "energy-lqr"])
+# energy-lqr's half-second example took 52 s (load 6-14 on 2 CPUs): a long check, make test-all
+@pytest.mark.parametrize("controller", ["mpc", pytest.param("energy-lqr", marks=pytest.mark.slow)])
 def test_nonlinear_controller_example(tmp_path, controller):
     assert controller in CONTROLLERS  # registered by balance_pin.control
     out = run_example("nonlinear_controller.py", "--no-browser", "--t-final", "0.5", "--controller", controller,

@@ -308,6 +308,7 @@ def test_quick_report_first_page_and_links(quick_report):
     assert all("thesis" in line or "§" in line for line in md.splitlines() if "F01y" in line)
 
 
+@pytest.mark.slow  # a second whole `reproduce --quick` (about a minute on two loaded cores): make test-all
 def test_quick_report_without_csv_is_small(tmp_path, capsys):
     """Without --csv no per-run or per-map CSV is written and no report line links one."""
     out = tmp_path / "r"
