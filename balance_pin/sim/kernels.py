@@ -230,7 +230,8 @@ def _sample_into(t, x, acc, off, u, args, fmap, fpar, cap, wbuf, marg, viol, sm,
     coordinates from the first joint, m) in sm_com."""
     geom, gravity, pushes, P, tau_ext = args[0], args[1], args[12], args[13], args[11]
     n = geom.shape[0] if NJ == 0 else NJ
-    _check_instant(t, x, acc, off, u, geom, gravity, pushes, P, fmap, fpar, cap, wbuf, marg, viol, False, sm, row)
+    _check_instant(t, x, acc, off, u, geom, gravity, pushes, P, fmap, fpar, cap, wbuf, marg, viol, row < 0, sm,
+                   row)  # row < 0: False, computed (a literal False would compile _check_instant once more)
     td = sm_td[row]
     for i in range(n):  # P: the joint positions at x (floor_wrench_into)
         td[i] = tau_ext[i]
@@ -276,8 +277,10 @@ def _run_schedule(x, xn, st, sh, se, upd, first, args, n, fall_limit, diverge_ra
     on, smp, tr, sm, sm_td, sm_com, counts = rec
     has_pert = ptau.shape[0] > 0
     cur = -1
-    nt = 0
-    ns = 0
+    # the record counters from an array, not the literal 0: a literal row would type a
+    # call of _sample_into differently from the others (one more compiled specialisation)
+    nt = counts[0] * 0
+    ns = counts[1] * 0
     tau_d = hist[0]
     delayed = tau_d > 0.0
     count, t0s, t1s, X, F0, F1, xd = hist[1], hist[2], hist[3], hist[4], hist[5], hist[6], hist[7]
