@@ -4,7 +4,7 @@ cost, and the unconstrained-minimizer check, on the planar chain of
 :mod:`balance_pin.sim.rollout` (the RK4 rollout and the chain's parameters come from
 there: ``chain.forward_dynamics_into`` and ``chain.floor_wrench_into`` compiled, accepted
 against ``pin.aba``/``pin.rnea``; otherwise the controller keeps its Pinocchio path).
-Plain ``numba.njit(cache=True)``: no parallel, no forced inlining.
+Plain ``numba.njit``, cached by :mod:`balance_pin.sim.nbcache`: no parallel, no forced inlining.
 
 The Jacobians are central finite differences of the compiled dynamics and wrench in the
 state (step :data:`FD_STEP`) and unit differences in the input (both are affine in u:
@@ -20,42 +20,16 @@ is (F_x N along the tipping direction, F_z N up, M N·m = the ankle joint torque
 
 from __future__ import annotations
 
-import hashlib
-import pathlib
-
 import numpy as np
-from numba import njit
 
-from ..sim import rollout as _rollout
-from ..sim.rollout import _eval, _rk4, chain_params, rk4_steps, rollout, scratch  # noqa: F401 - the controller's one import
+from ..sim.rollout import _eval, _jit, _rk4, chain_params, rk4_steps, rollout, scratch  # noqa: F401 - the controller's one import
 
 #: rad, rad/s: the central-difference step of the state Jacobians (truncation ~ step²,
 #: round-off ~ 1e-16 |f| / step: about 1e-9 of the entries at 1e-5).
 FD_STEP = 1e-5
 
 
-def _refresh_cache():
-    """These functions link in rollout.py's and chain.py's compiled code, but numba keys
-    their cache on this file alone: drop it when any of the three changed."""
-    here = pathlib.Path(__file__).resolve()
-    deps = (here.parent.parent / "sim" / "chain.py", pathlib.Path(_rollout.__file__).resolve(), here)
-    digest = hashlib.sha1(b"".join(p.read_bytes() for p in deps)).hexdigest()
-    stamp = here.parent / "__pycache__" / "_mpc_kernels.deps"
-    try:
-        if stamp.exists() and stamp.read_text() == digest:
-            return
-        for p in (here.parent / "__pycache__").glob("_mpc_kernels.*.nb[ic]"):
-            p.unlink()
-        stamp.parent.mkdir(exist_ok=True)
-        stamp.write_text(digest)
-    except OSError:  # read-only install: numba does not cache there either
-        pass
-
-
-_refresh_cache()
-
-
-@njit(cache=True, error_model="numpy")
+@_jit
 def linearize(p, X, U, h, eps, s, Ad, Bd, w, Wx, Wu):
     """At the nodes (X[j], U[j]), j < N, and (X[N], U[N − 1]): the discrete A_d, B_d
     (the exponential of the continuous Jacobian to third order in h, as
@@ -129,7 +103,7 @@ def linearize(p, X, U, h, eps, s, Ad, Bd, w, Wx, Wu):
     return Ad
 
 
-@njit(cache=True, error_model="numpy")
+@_jit
 def assemble(Ad, Bd, w, Wx, Wu, U, C, d, Ce, de, end, Gam, rows, rhs):
     """The condensed dynamics and contact rows of ``ContactMPCController._assemble``:
     Gam (N·2n, N·nu) with δx_{k+1} = Gam[k] δU, and rows (r, N·nu) δU ≤ rhs (r,), node
@@ -217,7 +191,7 @@ def assemble(Ad, Bd, w, Wx, Wu, U, C, d, Ce, de, end, Gam, rows, rhs):
     return r0
 
 
-@njit(cache=True, error_model="numpy")
+@_jit
 def condensed_cost(Gam, Qblocks, Rdiag, Xs, Uflat, H, g):
     """H = Γᵀ Q̄ Γ + R̄ (symmetric) and g = Γᵀ Q̄ X̄ + R̄ U of the condensed QP, Q̄ the block
     diagonal of Qblocks (N, 2n, 2n), without BLAS (whose threads cost more than these
@@ -256,7 +230,7 @@ def condensed_cost(Gam, Qblocks, Rdiag, Xs, Uflat, H, g):
     return H
 
 
-@njit(cache=True, error_model="numpy")
+@_jit
 def unconstrained(H, g, A, upper, lbox, ubox, z, L, res):
     """z = −H⁻¹g (Cholesky into L) and res = A z − upper; True if A z ≤ upper and
     lbox ≤ z ≤ ubox (empty boxes: none), i.e. z is the QP's solution. False also when H
@@ -299,7 +273,7 @@ def unconstrained(H, g, A, upper, lbox, ubox, z, L, res):
     return ok
 
 
-@njit(cache=True, error_model="numpy")
+@_jit
 def residual(A, z, upper, out):
     """out = A z − upper (no BLAS: its threads cost more than this product here)."""
     for r in range(A.shape[0]):

@@ -4,7 +4,9 @@ folder keyed by the hash of the sources the kernels are compiled from.
 numba keys its on-disk cache of a function on that function's own source file
 alone, but :mod:`balance_pin.sim.kernels` compiles the functions of
 ``numerics.py``, ``chain.py`` and ``dynamics/forces.py`` with its own options and
-callees: an edit of any of them must not load code compiled from the old one.
+callees (as do :mod:`balance_pin.sim.rollout` and :mod:`balance_pin.control._mpc_kernels`,
+contact-mpc's compiled pieces): an edit of any of them must not load code compiled from
+the old one.
 Every compiled function of these files is therefore cached under
 
     <root>/numba/<hash>/
@@ -35,6 +37,7 @@ ENV = "BALANCE_PIN_CACHE_DIR"
 _HERE = pathlib.Path(__file__).resolve().parent
 #: The files whose functions the kernels compile (the key covers all of them).
 SOURCES = (_HERE / "numerics.py", _HERE / "chain.py", _HERE / "kernels.py", _HERE / "nbcache.py",
+           _HERE / "rollout.py", _HERE.parent / "control" / "_mpc_kernels.py",
            _HERE.parent / "dynamics" / "forces.py", _HERE.parent / "glossary.py")
 
 

@@ -6,7 +6,7 @@ Nothing of the dynamics is written here: the accelerations are
 :func:`balance_pin.sim.chain.forward_dynamics_into` and the floor force
 :func:`balance_pin.sim.chain.floor_wrench_into`, the same function objects the batch
 engine compiles, bound by name to their compiled forms (as
-``balance_pin.sim.kernels._compiled`` binds callees; plain ``numba.njit(cache=True)``,
+``balance_pin.sim.kernels._compiled`` binds callees; plain ``numba.njit`` cached by :mod:`balance_pin.sim.nbcache`,
 no parallel, no forced inlining, so the cold compile stays short). The chain is used only
 when :class:`balance_pin.sim.batch.BatchDynamics` accepted it against ``pin.aba`` and
 ``pin.rnea`` (:func:`chain_params`); callers keep their Pinocchio path otherwise.
@@ -19,50 +19,31 @@ plus passive), as :class:`balance_pin.control.contact_mpc.FloorWrench`.
 
 from __future__ import annotations
 
-import hashlib
-import pathlib
 import types
 
 import numpy as np
 from numba import njit
 
 from . import chain as _chain
+from . import nbcache as _nbcache
 
 __all__ = ["chain_params", "scratch", "rk4_steps", "rk4_step_into", "acceleration_into"]
 
 
-def _refresh_cache():
-    """numba keys a cached function on its own file; these bind chain.py's functions,
-    so drop their cached forms when chain.py or this file changed (the same rule as
-    ``balance_pin.sim.kernels._refresh_cache``, for this module's own cache files only)."""
-    here = pathlib.Path(__file__).resolve()
-    src = here.parent / "chain.py"
-    digest = hashlib.sha1(src.read_bytes() + here.read_bytes()).hexdigest()
-    stamp = here.parent / "__pycache__" / "rollout.deps"
-    try:
-        if stamp.exists() and stamp.read_text() == digest:
-            return
-        for p in (here.parent / "__pycache__").glob("rollout.*.nb[ic]"):
-            p.unlink()
-        for p in (here.parent / "__pycache__").glob("chain.*_rollout*.nb[ic]"):
-            p.unlink()
-        stamp.parent.mkdir(exist_ok=True)
-        stamp.write_text(digest)
-    except OSError:  # read-only install: numba does not cache there either
-        pass
-
-
-_refresh_cache()
+def _jit(f):
+    """``njit`` of f, cached in balance-pin's numba cache (:mod:`balance_pin.sim.nbcache`:
+    the user's cache directory, keyed by the compiled sources' hash)."""
+    return _nbcache.enable(njit(error_model="numpy")(f))
 
 
 def _bind(f, **callees):
-    """``njit(cache=True)`` of the function object f with the names it calls bound to
+    """``njit`` (cached, :func:`_jit`) of the function object f with the names it calls bound to
     compiled forms (its own code object; cached under a name of its own)."""
     g = dict(f.__globals__)
     g.update(callees)
     f2 = types.FunctionType(f.__code__, g, f.__name__, f.__defaults__, f.__closure__)
     f2.__qualname__ = f.__qualname__ + "_rollout"
-    return njit(cache=True, error_model="numpy")(f2)
+    return _jit(f2)
 
 
 _joint_positions = _bind(_chain.joint_positions)
@@ -74,7 +55,7 @@ _exponential_torque = _bind(_chain.exponential_torque)
 _floor_wrench_into = _bind(_chain.floor_wrench_into, joint_positions=_joint_positions)
 
 
-@njit(cache=True, error_model="numpy")
+@_jit
 def _eval(p, x, u, s, out, wrench):
     """ẋ (ABSOLUTE, (2n,)) into ``out`` at the absolute state x and input u; with
     ``wrench`` also the floor wrench (F_x, F_z, M) into s[5][:3]. ``p`` the chain's
@@ -114,7 +95,7 @@ def _eval(p, x, u, s, out, wrench):
     return out
 
 
-@njit(cache=True, error_model="numpy")
+@_jit
 def _rk4(p, x, u, h, s, k, out):
     """One RK4 step of the absolute state (k (5, 2n) scratch) into out."""
     m = x.shape[0]
@@ -134,7 +115,7 @@ def _rk4(p, x, u, h, s, k, out):
     return out
 
 
-@njit(cache=True, error_model="numpy")
+@_jit
 def rollout(p, x0, U, h, s, k, X):
     """X[0] = x0, X[k + 1] = RK4(X[k], U[k]) with step h (one step per node): X (N + 1, 2n)."""
     X[0] = x0
@@ -143,7 +124,7 @@ def rollout(p, x0, U, h, s, k, X):
     return X
 
 
-@njit(cache=True, error_model="numpy")
+@_jit
 def rk4_steps(p, x, u, h, m, s, k, out):
     """m RK4 steps of h s from the absolute state x under the held input u, into out."""
     y = np.empty(x.shape[0])
@@ -155,7 +136,7 @@ def rk4_steps(p, x, u, h, m, s, k, out):
             out[i] = y[i]
     return out
 
-@njit(cache=True, error_model="numpy")
+@_jit
 def rk4_step_into(p, x, u, h, s, work, out):
     """One RK4 step (h s) of the absolute state x under the held input u into out, with
     the stage derivatives in work[0:4] and the last stage state in work[4] (the layout
@@ -163,7 +144,7 @@ def rk4_step_into(p, x, u, h, s, work, out):
     return _rk4(p, x, u, h, s, work, out)
 
 
-@njit(cache=True, error_model="numpy")
+@_jit
 def acceleration_into(p, x, u, s, out):
     """θ̈ (absolute, (n,)) at the absolute state x and input u into out."""
     n = out.shape[0]
