@@ -82,11 +82,13 @@ def test_condensed_qp_equals_the_numpy_assembly(pair):
     np.testing.assert_allclose(g, g_ref, rtol=0, atol=1e-12 * np.abs(g_ref).max())
 
 
-def test_qp_solvers_agree_with_osqp(case2):
+@pytest.mark.parametrize("limit", [LIMIT, None])
+def test_qp_solvers_agree_with_osqp(case2, limit):
     """Plans from leans that load the contact rows: DAQP (or the unconstrained shortcut)
     and OSQP (eps 1e-6) give the same δU within 1e-2 N·m (OSQP's tolerance on inputs
-    of ~100 N·m), and the DAQP plan satisfies its linearized rows to 1e-6."""
-    kw = dict(torque_limit=LIMIT, engine="pinocchio")
+    of ~100 N·m), and the DAQP plan satisfies its linearized rows to 1e-6; with and
+    without torque limits (no box rows: the active-set bookkeeping once failed there)."""
+    kw = dict(torque_limit=limit, engine="pinocchio")
     d = ContactMPCController.from_model(case2, qp_solver="daqp", **kw)
     o = ContactMPCController.from_model(case2, qp_solver="osqp", **kw)
     active = 0

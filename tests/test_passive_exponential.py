@@ -47,7 +47,8 @@ def test_elastic_energy_is_the_potential_of_the_moment(model):
 
 @pytest.mark.parametrize("integrator", ["adaptive", "rk4"])
 def test_energy_conserved_in_a_passive_run(model, integrator):
-    r = simulate(model, None, x0=(0.05, -0.1, 0.0, 0.5), t_final=1.5, integrator=integrator, dt=1e-4,
+    r = simulate(model, None, x0=(0.05, -0.1, 0.0, 0.5), t_final=1.5, integrator=integrator,
+                 **({'dt': 1e-4} if integrator == 'rk4' else {}),  # adaptive: its own steps
                  fall_limit=None)
     E = np.array([model.kinetic_energy(q, v) + model.potential_energy(q) for q, v in zip(r.q, r.v)])
     elastic = E - np.array([bp.load("subject-prisms").potential_energy(q) + model.kinetic_energy(q, v)
@@ -170,7 +171,8 @@ def test_cited_torque_derivative_against_finite_differences(name):
 
 @pytest.mark.parametrize("integrator", ["adaptive", "rk4"])
 def test_energy_conserved_in_a_passive_run_with_the_cited_springs(sagittal, integrator):
-    r = simulate(sagittal, None, x0=(0.04, -0.06, 0.0, 0.3), t_final=1.0, integrator=integrator, dt=1e-4,
+    r = simulate(sagittal, None, x0=(0.04, -0.06, 0.0, 0.3), t_final=1.0, integrator=integrator,
+                 **({'dt': 1e-4} if integrator == 'rk4' else {}),  # adaptive: its own steps
                  fall_limit=None)
     plain = bp.load("sagittal-2link")
     E = np.array([sagittal.kinetic_energy(q, v) + sagittal.potential_energy(q) for q, v in zip(r.q, r.v)])

@@ -632,7 +632,7 @@ class ContactMPCController(Controller):
                 return False, None
             z = -np.linalg.solve(L.T, np.linalg.solve(L, g))
             res = A @ z - upper
-            free = bool(np.all(res <= 0) and np.all(z >= l_box) and np.all(z <= u_box))
+            free = bool(np.all(res <= 0) and (l_box.size == 0 or (np.all(z >= l_box) and np.all(z <= u_box))))
         if free:
             self.n_unconstrained += 1
             self._active = None
@@ -655,7 +655,8 @@ class ContactMPCController(Controller):
             more = np.flatnonzero(r > _ROW_TOL)
             if more.size == 0:
                 # DAQP's sense flags: 1 active (upper bound), 3 active at the lower bound
-                box = np.where(z <= l_box + _ROW_TOL, 3, np.where(z >= u_box - _ROW_TOL, 1, 0))
+                box = (np.where(z <= l_box + _ROW_TOL, 3, np.where(z >= u_box - _ROW_TOL, 1, 0)) if nb
+                       else np.zeros(0, np.intc))  # no torque limit: no box rows
                 self._active = np.concatenate([box, (r > -_ROW_TOL).astype(np.intc)]).astype(np.intc)
                 return True, z.reshape(N, nu)
             rows = np.union1d(rows, more)
