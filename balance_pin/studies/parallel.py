@@ -34,6 +34,7 @@ class LocalPool(ProcessPoolExecutor):
     def stop_now(self):
         """Cancel what is queued, terminate the workers (running tasks are lost), reap them."""
         procs = list((getattr(self, "_processes", None) or {}).values())
+        manager = getattr(self, "_executor_manager_thread", None)  # shutdown() forgets it
         self.shutdown(wait=False, cancel_futures=True)
         for p in procs:
             if p.is_alive():
@@ -42,6 +43,11 @@ class LocalPool(ProcessPoolExecutor):
             p.join(timeout=10)
             if p.is_alive():
                 p.kill()
+        # the executor's manager thread sees its workers gone and closes its wake-up pipe; let it
+        # finish now, or the interpreter's exit hook may write to that pipe while it closes
+        # ("Exception ignored ... BrokenPipeError" after the one-line message, seen on sweep)
+        if manager is not None and manager.is_alive():
+            manager.join(timeout=10)
 
 
 def local_executor(max_workers=None):
