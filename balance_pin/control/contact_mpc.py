@@ -78,7 +78,6 @@ What replaced them, and why:
 
 from __future__ import annotations
 
-import bisect
 
 import numpy as np
 import pinocchio as pin
@@ -188,9 +187,7 @@ class _ChainPredictor(StatePredictor):
         x = np.array(x, float)
         if t1 <= t0 or not self._t:
             return x
-        i0 = bisect.bisect_right(self._t, t0)
-        i1 = bisect.bisect_left(self._t, t1)
-        cuts = [t0] + self._t[i0:i1] + [t1]
+        cuts = self._cuts(t0, t1)
         f = self._fast
         out = np.empty_like(x)
         for a, b in zip(cuts[:-1], cuts[1:]):

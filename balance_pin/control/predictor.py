@@ -190,6 +190,13 @@ class StatePredictor:
         t = float(t)
         return self.integrate(x, max(t - self.delay, self._t[0]), t)
 
+    def _cuts(self, t0, t1):
+        """[t0, the recorded input switches inside (t0, t1) in order, t1] (s): the pieces
+        over which the recorded input is constant."""
+        i0 = bisect.bisect_right(self._t, t0)
+        i1 = bisect.bisect_left(self._t, t1)
+        return [t0] + self._t[i0:i1] + [t1]
+
     def integrate(self, x, t0, t1, relative=False):
         """The model integrated from the ABSOLUTE state x (rad, rad/s, shape (2n,)) at t0
         to t1 (s) with the recorded inputs: RK4, one run of equal steps of at most
@@ -206,10 +213,7 @@ class StatePredictor:
         x = np.array(x, float)
         if t1 <= t0 or not self._t:
             return x
-        # breakpoints: input switches inside (t0, t1)
-        i0 = bisect.bisect_right(self._t, t0)
-        i1 = bisect.bisect_left(self._t, t1)
-        cuts = [t0] + self._t[i0:i1] + [t1]
+        cuts = self._cuts(t0, t1)
         if relative:
             fl = self.flow
             y = fl.P_inv @ x
